@@ -1,0 +1,28 @@
+"""One exception hierarchy. Every message names the field (or the cause) in one line."""
+
+from __future__ import annotations
+
+
+class HyforceError(Exception):
+    """Base class of all errors the project raises on purpose."""
+
+
+class InputError(HyforceError):
+    """Bad user input (CLI exit code 2). ``field`` is the dotted name of the culprit."""
+
+    def __init__(self, field: str, message: str) -> None:
+        self.field = field
+        self.message = message
+        super().__init__(f"{field}: {message}" if field else message)
+
+
+class ScenarioError(InputError):
+    """A scenario file or value is invalid."""
+
+
+class DesignError(InputError):
+    """The design procedure has no solution; ``field`` names the violated condition."""
+
+
+class RunError(HyforceError):
+    """A run failed (CLI exit code 3): diverged, Zeno guard, saturation past its limit."""
