@@ -1,0 +1,201 @@
+"""URDF -> Pinocchio model + MuJoCo scene (tool-tip sphere, rigid plate), from one URDF text.
+
+Both engines load the *same* processed URDF string (:func:`processed_urdf`):
+
+* the example-robot-data URDF, with the Panda finger joints turned ``fixed`` (7 actuated DoF),
+  every ``<dynamics>`` (damping, friction) and ``<visual>`` (.dae) element removed, mesh paths
+  made absolute (MuJoCo reads the .stl collision meshes, used as visual geoms only);
+* one extra massless link ``hyforce_tip`` fixed to the tool frame (``panda_hand_tcp``; UR5:
+  ``tool0`` + 30 mm along its z): the centre of the tip sphere, z axis = approach direction;
+* a ``<mujoco><compiler fusestatic="false" inertiafromgeom="false" .../>`` block so MuJoCo keeps
+  every URDF link as a body (the tip frame survives) and takes masses from the URDF inertials.
+
+MuJoCo then adds one sphere geom (radius ``tip_radius``, no mass: ``inertiafromgeom=false``) on
+body ``hyforce_tip`` and a box ``plate`` fixed to the world whose top face contains the plate
+point with outward normal n. Arm geoms have ``contype = conaffinity = 0``; the tip
+(contype 1) and the plate (conaffinity 1) form the only contact pair: one contact, condim 1.
+Joint armature/damping/frictionloss are 0, so M(q), C(q,v)v + g(q) and the tip Jacobian agree
+with Pinocchio to ~1e-15 (``tests/test_arm_parity.py``).
+"""
+
+from __future__ import annotations
+
+import os
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass
+from functools import lru_cache
+
+import mujoco
+import numpy as np
+import pinocchio as pin
+
+from hyforce_mj.arm.config import ArmConfig
+from hyforce_mj.units import mm_to_m
+
+TIP = "hyforce_tip"
+PLATE_HALF_SIZE = (0.25, 0.25, 0.01)  #: plate box half extents [m] (tangential, thickness)
+
+
+@dataclass(frozen=True, slots=True)
+class RobotSpec:
+    """Where the tip goes and the home posture of one example-robot-data arm."""
+
+    loader: str
+    tip_parent: str
+    tip_offset: tuple[float, float, float]  #: tip centre in the parent link frame [m]
+    home: tuple[float, ...]  #: home joint angles [rad] (tool pointing down)
+    fixed_joints: tuple[str, ...] = ()
+
+
+ROBOTS: dict[str, RobotSpec] = {
+    "panda": RobotSpec("panda", "panda_hand_tcp", (0.0, 0.0, 0.0),
+                       (0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785),
+                       ("panda_finger_joint1", "panda_finger_joint2")),
+    "ur5": RobotSpec("ur5", "tool0", (0.0, 0.0, 0.03),
+                     (0.0, -1.5708, 1.5708, -1.5708, -1.5708, 0.0)),
+}
+
+
+@dataclass(frozen=True)
+class World:
+    """Both engines' models of one scene; SI units (m, rad, N, N*m).
+
+    ``plate_rotation`` has columns (t1, t2, n): two surface tangents and the outward normal.
+    """
+
+    robot: str
+    urdf: str
+    mj_model: mujoco.MjModel
+    mj_data: mujoco.MjData
+    pin_model: pin.Model
+    pin_data: pin.Data
+    tip_frame: int  #: Pinocchio frame id of the tip-sphere centre
+    tip_body: int  #: MuJoCo body id carrying the tip sphere
+    tip_geom: int
+    plate_geom: int
+    q_lower: np.ndarray
+    q_upper: np.ndarray
+    tau_limit: np.ndarray  #: URDF effort limits [N*m]
+    q_home: np.ndarray
+    plate_point: np.ndarray  #: [m]
+    plate_rotation: np.ndarray
+    tip_radius: float  #: [m]
+
+    @property
+    def plate_normal(self) -> np.ndarray:
+        return self.plate_rotation[:, 2]
+
+    @property
+    def nv(self) -> int:
+        return self.pin_model.nv
+
+
+def plate_rotation(normal: np.ndarray) -> np.ndarray:
+    """Deterministic frame (t1, t2, n) for a unit normal n (t1 = x for n = z)."""
+    n = np.asarray(normal, dtype=float) / np.linalg.norm(normal)
+    a = np.array([0.0, 1.0, 0.0]) if abs(n[1]) < 0.9 else np.array([1.0, 0.0, 0.0])
+    t1 = np.cross(a, n)
+    t1 /= np.linalg.norm(t1)
+    return np.column_stack([t1, np.cross(n, t1), n])
+
+
+def _loader(robot: str):
+    from example_robot_data import robots_loader
+
+    return robots_loader.ROBOTS[ROBOTS[robot].loader]
+
+
+@lru_cache(maxsize=8)
+def processed_urdf(robot: str) -> str:
+    """The URDF text both engines load (see the module docstring)."""
+    spec = ROBOTS[robot]
+    loader = _loader(robot)(verbose=False)  # resolves the installed URDF and package dirs
+    root = ET.parse(os.path.normpath(loader.df_path)).getroot()
+    pkg = os.path.normpath(loader.model_path)
+    for joint in root.findall("joint"):
+        for dyn in joint.findall("dynamics"):
+            joint.remove(dyn)
+        if joint.get("name") in spec.fixed_joints:
+            joint.set("type", "fixed")
+            for child in list(joint):
+                if child.tag in ("limit", "mimic", "safety_controller", "axis"):
+                    joint.remove(child)
+    for link in root.findall("link"):
+        for vis in link.findall("visual"):
+            link.remove(vis)
+        for mesh in link.iter("mesh"):
+            fn = mesh.get("filename", "")
+            mesh.set("filename", fn.replace("package://example-robot-data/robots", pkg))
+    ET.SubElement(root, "link", name=TIP)
+    tj = ET.SubElement(root, "joint", name=f"{TIP}_joint", type="fixed")
+    ET.SubElement(tj, "origin", xyz=" ".join(repr(v) for v in spec.tip_offset), rpy="0 0 0")
+    ET.SubElement(tj, "parent", link=spec.tip_parent)
+    ET.SubElement(tj, "child", link=TIP)
+    mj = ET.SubElement(root, "mujoco")
+    ET.SubElement(mj, "compiler", fusestatic="false", discardvisual="false",
+                  inertiafromgeom="false", balanceinertia="false", strippath="false")
+    return ET.tostring(root, encoding="unicode")
+
+
+def mj_spec(config: ArmConfig) -> mujoco.MjSpec:
+    """MuJoCo spec of the scene: arm (no collisions), tip sphere, plate; physics options."""
+    spec = mujoco.MjSpec.from_string(processed_urdf(config.robot))
+    for g in spec.geoms:
+        g.contype = 0
+        g.conaffinity = 0
+        g.rgba = [0.75, 0.75, 0.78, 1.0]
+    r = mm_to_m(config.tip_radius)
+    spec.body(TIP).add_geom(name="tip", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[r, 0, 0],
+                            rgba=[0.85, 0.2, 0.15, 1.0], contype=1, conaffinity=0, condim=1)
+    rot = plate_rotation(np.asarray(config.plate_normal))
+    p = np.array([mm_to_m(v) for v in config.plate_point])
+    centre = p - rot[:, 2] * PLATE_HALF_SIZE[2]
+    quat = np.zeros(4)
+    mujoco.mju_mat2Quat(quat, rot.flatten())
+    spec.worldbody.add_geom(name="plate", type=mujoco.mjtGeom.mjGEOM_BOX,
+                            size=list(PLATE_HALF_SIZE), pos=centre.tolist(), quat=quat.tolist(),
+                            rgba=[0.35, 0.45, 0.6, 1.0], contype=0, conaffinity=1, condim=1)
+    spec.worldbody.add_light(pos=[0.0, 0.0, 2.5], dir=[0.0, 0.0, -1.0])
+    spec.option.timestep = config.timestep
+    spec.option.integrator = mujoco.mjtIntegrator.mjINT_EULER
+    spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
+    spec.option.tolerance = 1e-12
+    spec.option.iterations = 50
+    return spec
+
+
+def build_world(config: ArmConfig) -> World:
+    """Compile both engines' models for ``config`` (contact parameters: see arm.contact)."""
+    spec = ROBOTS[config.robot]
+    m = mj_spec(config).compile()
+    d = mujoco.MjData(m)
+    urdf = processed_urdf(config.robot)
+    pm = pin.buildModelFromXML(urdf)
+    if pm.nv != m.nv:
+        raise RuntimeError(f"dof mismatch: pinocchio {pm.nv}, mujoco {m.nv}")
+    for j in range(1, pm.njoints):  # same joint order in both engines
+        if pm.names[j] != m.joint(j - 1).name:
+            raise RuntimeError(f"joint order differs: {pm.names[j]} vs {m.joint(j - 1).name}")
+    rot = plate_rotation(np.asarray(config.plate_normal))
+    return World(
+        robot=config.robot, urdf=urdf, mj_model=m, mj_data=d, pin_model=pm,
+        pin_data=pm.createData(), tip_frame=pm.getFrameId(TIP), tip_body=m.body(TIP).id,
+        tip_geom=m.geom("tip").id, plate_geom=m.geom("plate").id,
+        q_lower=pm.lowerPositionLimit.copy(), q_upper=pm.upperPositionLimit.copy(),
+        tau_limit=pm.effortLimit.copy(), q_home=np.array(spec.home),
+        plate_point=np.array([mm_to_m(v) for v in config.plate_point]), plate_rotation=rot,
+        tip_radius=mm_to_m(config.tip_radius))
+
+
+def write_mjcf(config: ArmConfig, path: str) -> None:
+    """Save the compiled scene as MJCF (mesh paths are absolute: machine-specific)."""
+    spec = mj_spec(config)
+    spec.compile()
+    with open(path, "w", encoding="utf-8") as fh:
+        fh.write(spec.to_xml())
+
+
+if __name__ == "__main__":  # python -m hyforce_mj.arm.model panda models/panda_scene.xml
+    import sys
+
+    write_mjcf(ArmConfig(robot=sys.argv[1]), sys.argv[2])
