@@ -1,0 +1,178 @@
+"""``hyforce``: the command line. Exit codes: 0 done, 2 bad input, 3 run failed.
+
+Errors print one line on stderr naming the field or the cause; ``--debug`` shows the
+traceback instead.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+from .errors import HyforceError, InputError, RunError
+
+EXIT_OK, EXIT_INPUT, EXIT_RUN = 0, 2, 3
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse that raises InputError (one line, exit 2) instead of printing usage."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        raise InputError("usage", message)
+
+
+def _num(name: str, positive: bool = False) -> Callable[[str], float]:
+    def conv(text: str) -> float:
+        try:
+            v = float(text)
+        except ValueError:
+            raise InputError(f"--{name}", f"must be a number, got {text!r}") from None
+        if v != v or v in (float("inf"), float("-inf")):
+            raise InputError(f"--{name}", f"must be finite, got {text!r}")
+        if positive and not v > 0:
+            raise InputError(f"--{name}", f"must be > 0, got {text!r}")
+        return v
+
+    return conv
+
+
+def _print_json(obj: Any) -> None:
+    from .results import dumps
+
+    print(dumps(obj))
+
+
+# ----------------------------------------------------------------------------- verbs
+def cmd_design(a: argparse.Namespace) -> int:
+    from .design import DesignRequest, design
+
+    d = design(DesignRequest(ke=a.ke, be=a.be, fd=a.fd, kp=a.kp, kd=a.kd, p1=a.p1, p2=a.p2,
+                             mass=a.mass, kf=a.kf, x1d=a.x1d, gamma1=a.gamma1,
+                             gamma2=a.gamma2))
+    if a.json:
+        _print_json(d.to_dict())
+        return EXIT_OK
+    print(f"design for ke = {d.ke:g} N/mm, be = {d.be:g} N*s/mm, fd = {d.fd:g} N, "
+          f"kp = {d.kp:g}, kd = {d.kd:g}, mass = {d.mass:g} N*s^2/mm")
+    print(f"  P_f           [[{d.P[0][0]:.6g}, {d.P[0][1]:.6g}], [{d.P[1][0]:.6g}, {d.P[1][1]:.6g}]]")
+    print(f"  kf            {d.kf:.6g}   admissible ({d.kf_range[0]:.6g}, {d.kf_range[1]:.6g})")
+    print(f"  r_max         {d.r_max:.6g}   (V_F = z^T P_f z)")
+    print(f"  v* (max impact velocity)  {d.v_max:.6g} mm/s")
+    print(f"  gamma1        {d.gamma1:.6g} N   range [{d.gamma1_range[0]:.6g}, {d.gamma1_range[1]:.6g}]")
+    print(f"  gamma2        {d.gamma2:.6g} N   range [{d.gamma2_range[0]:.6g}, {d.gamma2_range[1]:.6g}]")
+    print(f"  x1d           {d.x1d:.6g} mm   (x1d_min = {d.x1d_min:.6g} mm)")
+    print(f"  equilibria    force x1F = {d.x1F:.6g} mm; position-in-contact xP = {d.xP:.6g} mm "
+          f"(fP = {d.fP:.6g} N)")
+    return EXIT_OK
+
+
+def cmd_run(a: argparse.Namespace) -> int:
+    from .output import write_run
+    from .run import run
+    from .scenario import load
+
+    sc = load(a.scenario)
+    res = run(sc, plant_kind=a.plant)
+    out = Path(a.out) if a.out else Path("results") / sc.name
+    summary = write_run(res, out)
+    if a.json:
+        _print_json(summary)
+    else:
+        _print_summary(summary, out)
+    if res.solution.failed:
+        raise RunError(f"run failed ({res.solution.termination}): {res.solution.message}")
+    return EXIT_OK
+
+
+def _print_summary(s: dict[str, Any], out: Path) -> None:
+    iv = s.get("impact_velocity")
+    print(f"{s['scenario']}: {s['plant']} plant, law {s['law']}, termination {s['termination']}")
+    print(f"  switches {s['switches']}, contacts {s['contacts']}, bounces {s['bounces']}, "
+          f"impact velocity {'-' if iv is None else f'{iv:.6g} mm/s'}")
+    print(f"  final x1 = {s['final_position']:.6g} mm, x2 = {s['final_velocity']:.3g} mm/s, "
+          f"fc = {s['final_force']:.6g} N")
+    print(f"  results in {out}/")
+
+
+def cmd_plot(a: argparse.Namespace) -> int:
+    from .output import plot_run
+
+    for p in plot_run(Path(a.result_dir)):
+        print(p)
+    return EXIT_OK
+
+
+# ----------------------------------------------------------------------------- parser
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="hyforce", description="hybrid contact detection and force regulation "
+                                            "testbed (units: N, mm, s)")
+    p.add_argument("--debug", action="store_true", help="show tracebacks")
+    sub = p.add_subparsers(dest="verb", required=True, parser_class=_Parser)
+
+    d = sub.add_parser("design", help="Lemma 5.1 + Sec. V design from ke, be, fd")
+    d.add_argument("--ke", type=_num("ke"), required=True, help="stiffness [N/mm]")
+    d.add_argument("--be", type=_num("be"), required=True, help="damping [N*s/mm]")
+    d.add_argument("--fd", type=_num("fd"), required=True, help="desired force [N]")
+    d.add_argument("--kp", type=_num("kp"), default=2.0, help="position gain [1/s^2]")
+    d.add_argument("--kd", type=_num("kd"), default=0.5, help="position damping [1/s]")
+    d.add_argument("--p1", type=_num("p1"), default=2.0, help="P_f eigenvalue p1")
+    d.add_argument("--p2", type=_num("p2"), default=0.005, help="P_f eigenvalue p2")
+    d.add_argument("--mass", type=_num("mass"), default=1.0, help="mass [N*s^2/mm]")
+    d.add_argument("--kf", type=_num("kf"), default=None, help="force gain (default B/A)")
+    d.add_argument("--x1d", type=_num("x1d"), default=None, help="set-point [mm]")
+    d.add_argument("--gamma1", type=_num("gamma1"), default=None, help="threshold [N]")
+    d.add_argument("--gamma2", type=_num("gamma2"), default=None, help="threshold [N]")
+    d.add_argument("--json", action="store_true", help="print one JSON object")
+    d.set_defaults(func=cmd_design)
+
+    r = sub.add_parser("run", help="run a scenario; write summary.json, trajectory.csv, PNGs")
+    r.add_argument("scenario", help="scenario TOML file")
+    r.add_argument("--out", default=None, help="output folder (default results/<name>)")
+    r.add_argument("--plant", choices=["reduced", "arm"], default=None,
+                   help="override plant.kind")
+    r.add_argument("--json", action="store_true", help="print the summary as JSON")
+    r.set_defaults(func=cmd_run)
+
+    pl = sub.add_parser("plot", help="redraw the figures of a saved result folder")
+    pl.add_argument("result_dir")
+    pl.set_defaults(func=cmd_plot)
+
+    for extra in _EXTRA_VERBS:
+        extra(sub)
+    return p
+
+
+_EXTRA_VERBS: list[Callable[[Any], None]] = []
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    debug = "--debug" in argv
+    try:
+        args = build_parser().parse_args(argv)
+        return int(args.func(args))
+    except InputError as e:
+        if debug:
+            raise
+        print(f"hyforce: error: {e}", file=sys.stderr)
+        return EXIT_INPUT
+    except RunError as e:
+        if debug:
+            raise
+        print(f"hyforce: run failed: {e}", file=sys.stderr)
+        return EXIT_RUN
+    except HyforceError as e:
+        if debug:
+            raise
+        print(f"hyforce: error: {e}", file=sys.stderr)
+        return EXIT_RUN
+    except KeyboardInterrupt:
+        print("hyforce: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,183 @@
+"""Controllers: small pure objects shared by the reduced model and the MuJoCo arm.
+
+A controller maps a measurement ``y = (x1, x2, fc)`` (mm, mm/s, N) and its logic state
+``q`` (0 = position, 1 = force) to the normal force input ``u`` [N] and the next ``q``.
+The same ``jump`` decides the mode on both plants. For the exact reduced simulator each
+controller also exposes its flow law as an affine map and its jump set as guards.
+
+Laws (paper eqs. 6-7, mass ``m`` [N*s^2/mm]; kp [1/s^2] and kd [1/s] are per unit mass)::
+
+    position  kP = m*(-kp*(x1 - x1d) - kd*x2)
+    force     kF = fc + kf*(fd - fc)                       (measured-force feed-forward)
+
+Switching logics (all decide on the *measured* signal only):
+
+* ``HybridHysteresis`` (Hc, Sec. IV): q 0 -> 1 when fc >= gamma2, q 1 -> 0 when fc <= gamma1.
+* ``Discontinuous`` (Sec. III): q 0 -> 1 when x1 >= 0, q 1 -> 0 when x1 < 0.
+* ``Threshold``: one threshold, no hysteresis: 0 -> 1 when fc >= gamma, 1 -> 0 when fc < gamma.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal, Protocol
+
+Signal = Literal["x1", "fc"]
+LAWS: tuple[str, ...] = ("hybrid", "discontinuous", "threshold")
+
+
+@dataclass(frozen=True, slots=True)
+class Measurement:
+    """What the controller sees: x1 [mm], x2 [mm/s], fc [N] (possibly noisy)."""
+
+    x1: float
+    x2: float
+    fc: float
+
+
+@dataclass(frozen=True, slots=True)
+class Guard:
+    """Jump set piece: jump to ``target`` when ``signal`` >= (``sense`` = +1) or <= (-1)
+    ``threshold``; ``strict`` makes the inequality strict (> or <)."""
+
+    signal: Signal
+    threshold: float
+    sense: int
+    target: int
+    strict: bool = False
+
+    def active(self, y: Measurement) -> bool:
+        v = y.x1 if self.signal == "x1" else y.fc
+        d = self.sense * (v - self.threshold)
+        return d > 0.0 if self.strict else d >= 0.0
+
+
+@dataclass(frozen=True, slots=True)
+class Affine:
+    """``u = kx1*x1 + kx2*x2 + kfc*fc + u0`` [N]."""
+
+    kx1: float
+    kx2: float
+    kfc: float
+    u0: float
+
+    def __call__(self, y: Measurement) -> float:
+        return self.kx1 * y.x1 + self.kx2 * y.x2 + self.kfc * y.fc + self.u0
+
+
+@dataclass(frozen=True, slots=True)
+class PositionPD:
+    """Eq. 6: ``u = m*(-kp*(x1 - x1d) - kd*x2)``; x1d [mm] lies inside the surface."""
+
+    kp: float
+    kd: float
+    x1d: float
+    mass: float = 1.0
+
+    def affine(self) -> Affine:
+        m = self.mass
+        return Affine(-m * self.kp, -m * self.kd, 0.0, m * self.kp * self.x1d)
+
+
+@dataclass(frozen=True, slots=True)
+class ForceLaw:
+    """Eq. 7: ``u = fc + kf*(fd - fc)`` with fd [N] and dimensionless kf."""
+
+    kf: float
+    fd: float
+
+    def affine(self) -> Affine:
+        return Affine(0.0, 0.0, 1.0 - self.kf, self.kf * self.fd)
+
+
+class Controller(Protocol):
+    """What both plants need from a controller."""
+
+    name: str
+
+    def law(self, q: int) -> Affine:
+        """The flow law used in mode ``q``."""
+        ...
+
+    def guards(self, q: int) -> tuple[Guard, ...]:
+        """The jump set of mode ``q``."""
+        ...
+
+
+@dataclass(frozen=True)
+class _Switched:
+    """Shared machinery: two laws (q = 0 position, q = 1 force) and per-mode guards."""
+
+    position: PositionPD
+    force: ForceLaw
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "_laws", (self.position.affine(), self.force.affine()))
+
+    def law(self, q: int) -> Affine:
+        return self._laws[q]  # type: ignore[attr-defined,no-any-return]
+
+    def guards(self, q: int) -> tuple[Guard, ...]:
+        raise NotImplementedError
+
+    def output(self, q: int, y: Measurement) -> float:
+        """Input ``u`` [N] in mode ``q`` for measurement ``y``."""
+        return self.law(q)(y)
+
+    def jump(self, q: int, y: Measurement) -> int:
+        """Next logic state: the target of the first active guard, else ``q`` (flow)."""
+        for g in self.guards(q):
+            if g.active(y):
+                return g.target
+        return q
+
+    def settle(self, q: int, y: Measurement, max_jumps: int = 4) -> int:
+        """Apply jumps until ``y`` is in the flow set of the mode (at one sampling instant)."""
+        for _ in range(max_jumps):
+            nq = self.jump(q, y)
+            if nq == q:
+                break
+            q = nq
+        return q
+
+
+@dataclass(frozen=True)
+class HybridHysteresis(_Switched):
+    """The hybrid controller Hc: hysteresis on the measured contact force only."""
+
+    gamma1: float = 0.0
+    gamma2: float = 1.0
+    name: str = "hybrid"
+
+    def guards(self, q: int) -> tuple[Guard, ...]:
+        if q == 0:
+            return (Guard("fc", self.gamma2, +1, 1),)
+        return (Guard("fc", self.gamma1, -1, 0),)
+
+
+@dataclass(frozen=True)
+class Discontinuous(_Switched):
+    """Sec. III baseline: position law out of contact (x1 < 0), force law in contact."""
+
+    name: str = "discontinuous"
+
+    def guards(self, q: int) -> tuple[Guard, ...]:
+        if q == 0:
+            return (Guard("x1", 0.0, +1, 1),)
+        return (Guard("x1", 0.0, -1, 0, strict=True),)
+
+
+@dataclass(frozen=True)
+class Threshold(_Switched):
+    """Baseline: a single force threshold ``gamma`` without hysteresis."""
+
+    gamma: float = 1.0
+    name: str = "threshold"
+
+    def guards(self, q: int) -> tuple[Guard, ...]:
+        if q == 0:
+            return (Guard("fc", self.gamma, +1, 1),)
+        return (Guard("fc", self.gamma, -1, 0, strict=True),)
+
+
+SwitchedController = HybridHysteresis | Discontinuous | Threshold

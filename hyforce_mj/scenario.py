@@ -1,0 +1,294 @@
+"""Scenario files (TOML), validated once, in one place. Units: N, mm, s (see units.py).
+
+::
+
+    [plant]        kind = "reduced" | "arm";  mass [N*s^2/mm] = 1;  contact = "bilateral" | "unilateral"
+    [environment]  ke [N/mm] (> 0);  be [N*s/mm] (> 0)
+    [controller]   law = "hybrid" | "discontinuous" | "threshold";  design = "auto" | "manual"
+                   kp [1/s^2] = 2;  kd [1/s] = 0.5 (per unit mass);  kf [-];  fd [N];  x1d [mm]
+                   gamma1, gamma2 [N] (hysteresis);  gamma [N] (threshold law; default gamma2)
+                   p1 = 2, p2 = 0.005 (Lemma 5.1's P_f eigenvalues, used by design = "auto")
+    [initial]      x1 [mm] = -1;  x2 [mm/s] = 0;  q = 0 | 1
+    [noise]        force_std [N], position_std [mm], velocity_std [mm/s], seed, sample_time [s]
+    [run]          duration [s] = 10;  output_dt [s] = 1e-3;  max_jumps = 10000
+    [arm]          see hyforce_mj.arm.config (only with plant.kind = "arm")
+
+With ``design = "auto"`` the missing kf, x1d, gamma1, gamma2 come from the design
+procedure (Lemma 5.1, Sec. V); given ones are checked against their admissible ranges.
+With ``design = "manual"`` every gain the law uses must be given.
+"""
+
+from __future__ import annotations
+
+import copy
+import difflib
+import hashlib
+import math
+import tomllib
+from dataclasses import dataclass, field, fields, replace
+from pathlib import Path
+from typing import Any
+
+from .contact import CONTACT_KINDS, KelvinVoigt
+from .control import (
+    LAWS,
+    Discontinuous,
+    ForceLaw,
+    HybridHysteresis,
+    PositionPD,
+    SwitchedController,
+    Threshold,
+)
+from .design import Design, DesignRequest, design
+from .errors import DesignError, ScenarioError
+from .sensing import NoiseConfig
+
+REQUIRED = object()
+
+
+@dataclass(frozen=True, slots=True)
+class PlantConfig:
+    kind: str = "reduced"
+    mass: float = 1.0
+    contact: str = "bilateral"
+
+
+@dataclass(frozen=True, slots=True)
+class EnvironmentConfig:
+    ke: float = 10.0
+    be: float = 0.3
+
+
+@dataclass(frozen=True, slots=True)
+class ControllerConfig:
+    law: str = "hybrid"
+    design: str = "manual"
+    kp: float = 2.0
+    kd: float = 0.5
+    kf: float | None = None
+    fd: float | None = None
+    x1d: float | None = None
+    gamma1: float | None = None
+    gamma2: float | None = None
+    gamma: float | None = None
+    p1: float = 2.0
+    p2: float = 0.005
+
+
+@dataclass(frozen=True, slots=True)
+class InitialConfig:
+    x1: float = -1.0
+    x2: float = 0.0
+    q: int = 0
+
+
+@dataclass(frozen=True, slots=True)
+class RunConfig:
+    duration: float = 10.0
+    output_dt: float = 1e-3
+    max_jumps: int = 10_000
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A validated scenario. ``gains`` holds the resolved controller (after design)."""
+
+    plant: PlantConfig
+    environment: EnvironmentConfig
+    controller: ControllerConfig
+    initial: InitialConfig
+    noise: NoiseConfig
+    run: RunConfig
+    arm: Any = None  #: hyforce_mj.arm.config.ArmConfig when plant.kind == "arm"
+    design: Design | None = None
+    name: str = "scenario"
+    source_hash: str = ""  #: sha256 of the file's bytes
+    raw: dict[str, Any] = field(default_factory=dict, repr=False)  #: the parsed document
+
+    @property
+    def env(self) -> KelvinVoigt:
+        return KelvinVoigt(self.environment.ke, self.environment.be, self.plant.contact)  # type: ignore[arg-type]
+
+    def build_controller(self, mass: float | None = None) -> SwitchedController:
+        """The controller object; ``mass`` overrides plant.mass (the arm's apparent mass)."""
+        c = self.controller
+        m = self.plant.mass if mass is None else mass
+        pos = PositionPD(c.kp, c.kd, float(c.x1d), m)  # type: ignore[arg-type]
+        force = ForceLaw(float(c.kf), float(c.fd))  # type: ignore[arg-type]
+        if c.law == "hybrid":
+            return HybridHysteresis(pos, force, gamma1=float(c.gamma1), gamma2=float(c.gamma2))  # type: ignore[arg-type]
+        if c.law == "threshold":
+            return Threshold(pos, force, gamma=float(c.gamma))  # type: ignore[arg-type]
+        return Discontinuous(pos, force)
+
+    def with_values(self, **sections: dict[str, Any]) -> Scenario:
+        """A re-validated copy with some keys replaced, e.g. ``with_values(initial={"x1": -2})``.
+
+        Works on the original document, so design = "auto" re-designs what was not given."""
+        raw = copy.deepcopy(self.raw)
+        for sec, vals in sections.items():
+            raw.setdefault(sec, {}).update(vals)
+        return from_dict(raw, name=self.name, source_hash=self.source_hash)
+
+
+SECTIONS: dict[str, type] = {
+    "plant": PlantConfig,
+    "environment": EnvironmentConfig,
+    "controller": ControllerConfig,
+    "initial": InitialConfig,
+    "noise": NoiseConfig,
+    "run": RunConfig,
+}
+
+_CHOICES = {
+    ("plant", "kind"): ("reduced", "arm"),
+    ("plant", "contact"): CONTACT_KINDS,
+    ("controller", "law"): LAWS,
+    ("controller", "design"): ("auto", "manual"),
+}
+_POSITIVE = {("plant", "mass"), ("environment", "ke"), ("environment", "be"),
+             ("controller", "kp"), ("controller", "kd"), ("controller", "kf"),
+             ("controller", "fd"), ("controller", "x1d"), ("controller", "p1"),
+             ("controller", "p2"), ("run", "duration"), ("run", "output_dt"),
+             ("run", "max_jumps")}
+_NONNEG = {("noise", "force_std"), ("noise", "position_std"), ("noise", "velocity_std"),
+           ("noise", "sample_time"), ("noise", "seed"), ("controller", "gamma1"),
+           ("controller", "gamma2"), ("controller", "gamma")}
+
+
+def _suggest(key: str, valid: list[str]) -> str:
+    near = difflib.get_close_matches(key, valid, n=1)
+    if near:
+        return f"; did you mean '{near[0]}'?"
+    return f"; valid keys: {', '.join(valid)}"
+
+
+def _check_value(sec: str, key: str, value: Any, default: Any) -> Any:
+    name = f"{sec}.{key}"
+    if (sec, key) in _CHOICES:
+        choices = _CHOICES[(sec, key)]
+        if not isinstance(value, str) or value not in choices:
+            raise ScenarioError(name, f"must be one of {', '.join(repr(c) for c in choices)}, "
+                                      f"got {value!r}")
+        return value
+    integer = isinstance(default, int) and not isinstance(default, bool) and key != "x1"
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        kind = "an integer" if integer else "a number"
+        raise ScenarioError(name, f"must be {kind}, got {type(value).__name__} {value!r}")
+    if integer:
+        if isinstance(value, float):
+            if not value.is_integer():
+                raise ScenarioError(name, f"must be an integer, got {value!r}")
+            value = int(value)
+    else:
+        value = float(value)
+        if not math.isfinite(value):
+            raise ScenarioError(name, f"must be finite, got {value!r}")
+    if (sec, key) in _POSITIVE and not value > 0:
+        raise ScenarioError(name, f"must be > 0, got {value!r}")
+    if (sec, key) in _NONNEG and not value >= 0:
+        raise ScenarioError(name, f"must be >= 0, got {value!r}")
+    if (sec, key) == ("initial", "q") and value not in (0, 1):
+        raise ScenarioError(name, f"must be 0 (position) or 1 (force), got {value!r}")
+    return value
+
+
+def _section(raw: dict[str, Any], sec: str, cls: type) -> tuple[Any, set[str]]:
+    data = raw.get(sec, {})
+    if not isinstance(data, dict):
+        raise ScenarioError(sec, f"must be a table ([{sec}]), got {type(data).__name__}")
+    valid = [f.name for f in fields(cls)]
+    defaults = {f.name: f.default for f in fields(cls)}
+    out: dict[str, Any] = {}
+    for key, value in data.items():
+        if key not in valid:
+            raise ScenarioError(f"{sec}.{key}", "unknown key" + _suggest(key, valid))
+        out[key] = _check_value(sec, key, value, defaults[key])
+    return cls(**out), set(out)
+
+
+def from_dict(raw: dict[str, Any], name: str = "scenario", source_hash: str = "") -> Scenario:
+    """Validate a parsed scenario document; raise ``ScenarioError`` naming the field."""
+    if not isinstance(raw, dict):
+        raise ScenarioError("", "a scenario must be a TOML table")
+    valid = [*SECTIONS, "arm"]
+    for key in raw:
+        if key not in valid:
+            raise ScenarioError(key, "unknown section" + _suggest(key, valid))
+    parts: dict[str, Any] = {}
+    keys: dict[str, set[str]] = {}
+    for sec, cls in SECTIONS.items():
+        parts[sec], keys[sec] = _section(raw, sec, cls)
+    plant, ctrl, noise = parts["plant"], parts["controller"], parts["noise"]
+    if noise.noisy and noise.sample_time <= 0 and plant.kind == "reduced":
+        raise ScenarioError("noise.sample_time",
+                            "must be > 0 when a noise standard deviation is > 0")
+    arm = None
+    if plant.kind == "arm" or "arm" in raw:
+        if not isinstance(raw.get("arm", {}), dict):
+            raise ScenarioError("arm", "must be a table ([arm])")
+        from .arm.config import arm_config_from_dict
+
+        arm = arm_config_from_dict(raw.get("arm", {}), prefix="arm")
+    ctrl, des = _resolve_controller(ctrl, parts["environment"], plant)
+    return Scenario(plant, parts["environment"], ctrl, parts["initial"], noise, parts["run"],
+                    arm, des, name, source_hash, copy.deepcopy(raw))
+
+
+def _resolve_controller(c: ControllerConfig, env: EnvironmentConfig,
+                        plant: PlantConfig) -> tuple[ControllerConfig, Design | None]:
+    """Fill or check gains; every failure names the field."""
+    need = ["fd", "kf", "x1d"] + (["gamma1", "gamma2"] if c.law == "hybrid" else [])
+    if c.law == "threshold":
+        need += ["gamma"] if c.gamma is not None else ["gamma2"]
+    des = None
+    if c.design == "auto":
+        if c.fd is None:
+            raise ScenarioError("controller.fd", "required (desired contact force, N)")
+        try:
+            des = design(DesignRequest(
+                ke=env.ke, be=env.be, fd=c.fd, kp=c.kp, kd=c.kd, p1=c.p1, p2=c.p2,
+                mass=plant.mass, kf=c.kf, x1d=c.x1d, gamma1=c.gamma1, gamma2=c.gamma2))
+        except DesignError as e:
+            raise DesignError(f"controller.{e.field}", e.message) from None
+        c = replace(c, kf=des.kf, x1d=des.x1d, gamma1=des.gamma1, gamma2=des.gamma2)
+    for k in need:
+        if getattr(c, k) is None:
+            raise ScenarioError(f"controller.{k}", f"required for law = '{c.law}' unless "
+                                                   "design = 'auto'")
+    if c.law == "hybrid" and not c.gamma1 < c.gamma2:  # type: ignore[operator]
+        raise ScenarioError("controller.gamma1",
+                            f"must be < controller.gamma2 (got {c.gamma1:g} >= {c.gamma2:g})")
+    if c.law == "threshold" and c.gamma is None:
+        c = replace(c, gamma=c.gamma2)
+    return c, des
+
+
+def load(path: str | Path) -> Scenario:
+    """Read and validate a TOML scenario file."""
+    p = Path(path)
+    try:
+        text = p.read_bytes()
+    except FileNotFoundError:
+        raise ScenarioError(str(path), "no such file") from None
+    except OSError as e:
+        raise ScenarioError(str(path), f"cannot read: {e.strerror}") from None
+    try:
+        raw = tomllib.loads(text.decode("utf-8"))
+    except UnicodeDecodeError:
+        raise ScenarioError(str(path), "not UTF-8 text") from None
+    except tomllib.TOMLDecodeError as e:
+        raise ScenarioError(str(path), f"malformed TOML: {e}") from None
+    return from_dict(raw, name=p.stem, source_hash=hashlib.sha256(text).hexdigest())
+
+
+def to_dict(sc: Scenario) -> dict[str, Any]:
+    """The scenario with resolved values (designed gains filled in; None dropped)."""
+    out: dict[str, Any] = {}
+    for sec in SECTIONS:
+        obj = getattr(sc, sec)
+        out[sec] = {f.name: getattr(obj, f.name) for f in fields(obj)
+                    if getattr(obj, f.name) is not None}
+    if "arm" in sc.raw:
+        out["arm"] = copy.deepcopy(sc.raw["arm"])
+    return out
