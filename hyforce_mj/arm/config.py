@@ -145,7 +145,7 @@ def arm_config_from_dict(d: dict[str, Any], prefix: str = "arm") -> ArmConfig:
     if tilt is not None or azim is not None:
         if "plate_normal" in kw:
             raise ScenarioError(f"{prefix}.plate_tilt_deg",
-                                "give either plate_normal or plate_tilt_deg(+_azimuth_deg), not both")
+                                "give either plate_normal or plate_tilt_deg, not both")
         t = _finite(prefix, "plate_tilt_deg", 0.0 if tilt is None else tilt, 0.0, 90.0,
                     open_lo=False)
         a = _finite(prefix, "plate_tilt_azimuth_deg", 0.0 if azim is None else azim)

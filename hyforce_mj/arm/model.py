@@ -159,6 +159,7 @@ def mj_spec(config: ArmConfig) -> mujoco.MjSpec:
     spec.option.timestep = config.timestep
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_EULER
     spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
+    spec.option.jacobian = mujoco.mjtJacobian.mjJAC_DENSE  # the OSC reads efc_J rows
     spec.option.tolerance = 1e-12
     spec.option.iterations = 50
     return spec

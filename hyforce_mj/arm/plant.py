@@ -1,0 +1,192 @@
+"""ArmPlant: the MuJoCo arm seen along the plate normal, implementing ``StepPlant``.
+
+``x1 = r - n.(p_c - p_s)`` [mm] is the tip sphere's penetration (p_c its centre, p_s the plate
+point, n the outward normal, r the radius); ``x2 = x1'`` [mm/s]; ``fc`` [N] the normal contact
+force of the plate on the tip (MuJoCo's own, 0 without contact). Each physics step runs
+``mj_step1``, the OSC torques (:mod:`hyforce_mj.arm.osc`, recomputed every step, clipped at the
+URDF effort limits), ``mj_step2`` (semi-implicit Euler).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import mujoco
+import numpy as np
+import pinocchio as pin
+
+from hyforce_mj.arm.config import ArmConfig
+from hyforce_mj.arm.contact import set_plate_contact
+from hyforce_mj.arm.model import World, build_world
+from hyforce_mj.arm.osc import OSC
+from hyforce_mj.errors import InputError, RunError, ScenarioError
+from hyforce_mj.plant import PlantState
+from hyforce_mj.units import m_to_mm, mass_from_si, mass_to_si, mm_to_m
+
+
+def tool_rotation(world: World, q_ref: np.ndarray) -> np.ndarray:
+    """Tool orientation with z = -n and x the reference pose's x projected on the plate."""
+    pm, pd = world.pin_model, world.pin_data
+    pin.framesForwardKinematics(pm, pd, q_ref)
+    z = -world.plate_normal
+    x = pd.oMf[world.tip_frame].rotation[:, 0]
+    x = x - z * (x @ z)
+    if np.linalg.norm(x) < 1e-6:
+        x = world.plate_rotation[:, 0]
+    x /= np.linalg.norm(x)
+    return np.column_stack([x, np.cross(z, x), z])
+
+
+def solve_ik(world: World, target: pin.SE3, q0: np.ndarray, iters: int = 300,
+             tol: float = 1e-11) -> tuple[np.ndarray, float]:
+    """Damped least squares on log6(oMtip^-1 target) (local frame), within joint limits.
+
+    Deterministic (start q0, fixed damping 1e-6, posture pull to q0 in the null space).
+    Returns q and the final error norm.
+    """
+    pm, pd, fid = world.pin_model, world.pin_data, world.tip_frame
+    q = q0.copy()
+    err = np.inf
+    for _ in range(iters):
+        pin.framesForwardKinematics(pm, pd, q)
+        e = pin.log6(pd.oMf[fid].actInv(target)).vector
+        err = float(np.linalg.norm(e))
+        if err < tol:
+            break
+        jac = pin.computeFrameJacobian(pm, pd, q, fid, pin.LOCAL)
+        jjt = jac @ jac.T + 1e-6 * np.eye(6)
+        dq = jac.T @ np.linalg.solve(jjt, e)
+        if pm.nv > 6 and err > 1e-4:  # posture pull only far from the solution
+            null = np.eye(pm.nv) - jac.T @ np.linalg.solve(jjt, jac)
+            dq += null @ (0.1 * (q0 - q))
+        q = np.clip(q + dq, world.q_lower, world.q_upper)
+    return q, err
+
+
+class ArmPlant:
+    """MuJoCo arm under the OSC inner loop; normal-direction state in N, mm, s.
+
+    ``mass`` [N*s^2/mm] is the plant mass m of ``m x1'' = u - fc``: the requested one for
+    ``inertia="shaped"``, the arm's natural apparent mass at the start for ``"natural"``.
+    """
+
+    def __init__(self, config: ArmConfig, ke: float, be: float, mass: float = 1.0,
+                 x1: float = -1.0, x2: float = 0.0) -> None:
+        for name, val, lo in (("ke", ke, 0.0), ("be", be, -1.0), ("mass", mass, 0.0)):
+            if not (math.isfinite(val) and val > lo) or (name == "be" and val < 0.0):
+                raise InputError(name, f"must be finite and {'>= 0' if name == 'be' else '> 0'}"
+                                       f", got {val}")
+        if not (math.isfinite(x1) and math.isfinite(x2)):
+            raise InputError("x1", f"initial state must be finite, got ({x1}, {x2})")
+        if x1 >= 0.9 * config.tip_radius:
+            raise InputError("x1", f"initial penetration {x1} mm exceeds the tip radius")
+        self.config = config
+        self.ke, self.be = ke, be
+        self.world = w = build_world(config)
+        set_plate_contact(w, ke, be)
+        m, d = w.mj_model, w.mj_data
+        centre = w.plate_point + w.plate_normal * (w.tip_radius - mm_to_m(x1))
+        target = pin.SE3(tool_rotation(w, w.q_home), centre)
+        q, err = solve_ik(w, target, w.q_home)
+        if err > 1e-8:
+            raise ScenarioError("arm.plate_position",
+                                f"the {config.robot} cannot reach the plate point "
+                                f"{config.plate_point} mm with the tool along -n "
+                                f"(IK error {err:.2e})")
+        jac = pin.computeFrameJacobian(w.pin_model, w.pin_data, q, w.tip_frame,
+                                       pin.LOCAL_WORLD_ALIGNED)
+        twist = np.concatenate([-w.plate_normal * mm_to_m(x2), np.zeros(3)])
+        d.qpos[:] = q
+        d.qvel[:] = np.linalg.pinv(jac) @ twist
+        mujoco.mj_step1(m, d)
+        shaped_kg = mass_to_si(mass)
+        self.osc = OSC(w, config, shaped_kg)
+        self.osc.prepare()
+        self.osc.set_reference()
+        self.natural_mass_kg = self.osc.natural_mass()
+        self.held_mass_kg = self.osc.held_mass()
+        self.mass = mass if config.inertia == "shaped" else mass_from_si(self.natural_mass_kg)
+        self._u = 0.0
+        self._tau = np.zeros(w.nv)
+        self._steps = 0
+        self._saturated = 0
+        self._other = 0
+        self._peak_tau = np.zeros(w.nv)
+        self._drift_t = 0.0
+        self._drift_r = 0.0
+        self._f_err = 0.0
+        self._r_ref = self.osc.r_ref
+        self._cf6 = np.zeros(6)
+        #: normal force [N] MuJoCo applied during the last physics step (mj_contactForce)
+        self.last_applied_force = 0.0
+
+    # -- normal-direction state -------------------------------------------------------------
+    def _x(self) -> tuple[float, float]:
+        w, o = self.world, self.osc
+        x1 = w.tip_radius - float(w.plate_normal @ (o.p - w.plate_point))
+        return m_to_mm(x1), m_to_mm(float(o.e3 @ o.pdot))
+
+    def state(self) -> PlantState:
+        """t [s], x1 [mm], x2 [mm/s], fc [N] (MuJoCo's contact force at this state, u held)."""
+        x1, x2 = self._x()
+        f = self.osc.torque(self._u)[1] if self.osc.contact else 0.0
+        return PlantState(float(self.world.mj_data.time), x1, x2, f)
+
+    def step(self, u: float, dt: float) -> None:
+        """Hold ``u`` [N] for ``dt`` [s] (a multiple of the timestep); OSC every physics step."""
+        ts = self.config.timestep
+        n = round(dt / ts)
+        if n < 1 or abs(n * ts - dt) > 1e-9 * dt:
+            raise InputError("dt", f"must be a positive multiple of timestep={ts} s, got {dt}")
+        if not math.isfinite(u):
+            raise RunError(f"non-finite command u={u} at t={self.world.mj_data.time:.6f} s")
+        self._u = float(u)
+        m, d, o, lim = self.world.mj_model, self.world.mj_data, self.osc, self.world.tau_limit
+        for _ in range(n):
+            tau, f = o.torque(self._u)
+            np.maximum(self._peak_tau, np.abs(tau), out=self._peak_tau)
+            if np.any(np.abs(tau) > lim):
+                self._saturated += 1
+                np.clip(tau, -lim, lim, out=tau)
+            if o.other_constraints:
+                self._other += 1
+            d.qfrc_applied[:] = tau
+            mujoco.mj_step2(m, d)
+            if o.contact and d.ncon:
+                mujoco.mj_contactForce(m, d, 0, self._cf6)
+                self.last_applied_force = float(self._cf6[0])
+                self._f_err = max(self._f_err, abs(float(d.efc_force[o.c_row]) - f))
+            else:
+                self.last_applied_force = 0.0
+            mujoco.mj_step1(m, d)
+            o.prepare()
+            self._steps += 1
+            self._check()
+
+    def _check(self) -> None:
+        o, d = self.osc, self.world.mj_data
+        x1, x2 = self._x()
+        if not (math.isfinite(x1) and math.isfinite(x2)) or x1 > 0.9 * self.config.tip_radius:
+            raise RunError(f"arm diverged at t={d.time:.6f} s, physics step {self._steps}: "
+                           f"x1={x1} mm, x2={x2} mm/s")
+        dp = o.p_t @ (o.p - o.p_ref)
+        self._drift_t = max(self._drift_t, float(np.sqrt(dp @ dp)))
+        rot = self.world.pin_data.oMf[self.world.tip_frame].rotation
+        self._drift_r = max(self._drift_r, float(np.linalg.norm(pin.log3(rot @ self._r_ref.T))))
+
+    def metrics(self) -> dict[str, Any]:
+        """Inner-loop quality: drifts, torque use, saturation, apparent masses, force check."""
+        return {
+            "max_tangential_drift_mm": m_to_mm(self._drift_t),
+            "max_orientation_drift_rad": self._drift_r,
+            "peak_torque_ratio": (self._peak_tau / self.world.tau_limit).tolist(),
+            "saturated_steps": self._saturated,
+            "other_constraint_steps": self._other,
+            "physics_steps": self._steps,
+            "natural_mass_kg": self.natural_mass_kg,
+            "natural_mass": mass_from_si(self.natural_mass_kg),
+            "held_mass_kg": self.held_mass_kg,
+            "plant_mass": self.mass,
+            "max_force_prediction_error_n": self._f_err,
+        }
