@@ -16,15 +16,17 @@ from typing import Any
 
 import numpy as np
 
-from .control import SwitchedController
+from .control import Measurement, SwitchedController
 from .hybrid import ReducedPlant, simulate_exact
 from .plant import StepPlant
 from .scenario import Scenario
-from .sensing import NoiseConfig, Sensor
+from .sensing import Sensor
 from .trajectory import ContactEvent, Jump, Solution, Trace
 
 PENETRATION_LIMIT = 100.0  #: a run stops as diverged past this multiple of the expected
 Progress = Callable[[float], None]
+#: called at every sample, before the plant steps: (plant, t [s], q, measurement, u [N])
+Observer = Callable[[StepPlant, float, int, Measurement, float], None]
 
 
 @dataclass
@@ -60,6 +62,7 @@ def run_sampled(
     max_jumps: int = 10_000,
     penetration_limit: float = math.inf,
     progress: Progress | None = None,
+    observer: Observer | None = None,
 ) -> Solution:
     """Sampled closed loop: measure, jump (controller.settle), hold u for ``period`` s.
 
@@ -100,6 +103,8 @@ def run_sampled(
             q = nq
         u = controller.output(q, y)
         trace.add(s.t, j, s.x1, s.x2, s.fc, y.fc, q, u)
+        if observer is not None:
+            observer(plant, s.t, q, y, u)
         if k == n:
             break
         prev = s
@@ -126,7 +131,7 @@ def make_plant(sc: Scenario, kind: str | None = None) -> tuple[StepPlant, float]
         from .arm.plant import ArmPlant
 
         arm = ArmPlant(sc.arm, ke=sc.environment.ke, be=sc.environment.be, mass=sc.plant.mass,
-                       x1=sc.initial.x1, x2=sc.initial.x2, contact=sc.plant.contact)
+                       x1=sc.initial.x1, x2=sc.initial.x2)
         period = sc.noise.sample_time if sc.noise.sample_time > 0 else sc.arm.control_period
         return arm, period
     plant = ReducedPlant(sc.env, sc.plant.mass, sc.initial.x1, sc.initial.x2)
@@ -134,11 +139,11 @@ def make_plant(sc: Scenario, kind: str | None = None) -> tuple[StepPlant, float]
 
 
 def run(sc: Scenario, plant_kind: str | None = None, period: float | None = None,
-        progress: Progress | None = None) -> RunResult:
+        progress: Progress | None = None, observer: Observer | None = None) -> RunResult:
     """Run a scenario on its plant (or ``plant_kind``); ``period`` forces sampling."""
     kind = plant_kind or sc.plant.kind
     limit = PENETRATION_LIMIT * expected_penetration(sc)
-    if kind == "reduced" and not (period or sc.noise.sample_time > 0 or sc.noise.noisy):
+    if kind == "reduced" and observer is None and not (period or sc.noise.sample_time > 0):
         ctrl = sc.build_controller()
         sol = simulate_exact(ctrl, sc.env, sc.plant.mass, sc.initial.x1, sc.initial.x2,
                              sc.initial.q, sc.run.duration, sc.run.output_dt, sc.run.max_jumps)
@@ -149,10 +154,10 @@ def run(sc: Scenario, plant_kind: str | None = None, period: float | None = None
     plant, p = make_plant(sc, kind)
     p = period or p
     ctrl = sc.build_controller(mass=plant.mass)
-    noise = sc.noise if sc.noise.sample_time > 0 or not sc.noise.noisy else NoiseConfig(
-        sc.noise.force_std, sc.noise.position_std, sc.noise.velocity_std, sc.noise.seed, p)
-    sol = run_sampled(plant, ctrl, Sensor(noise), sc.initial.q, sc.run.duration, p,
-                      sc.run.max_jumps, limit, progress)
+    if not p > 0:
+        p = sc.run.output_dt  # an observed reduced run without a sensor period
+    sol = run_sampled(plant, ctrl, Sensor(sc.noise), sc.initial.q, sc.run.duration, p,
+                      sc.run.max_jumps, limit, progress, observer)
     extras: dict[str, Any] = {}
     metrics = getattr(plant, "metrics", None)
     if metrics is not None:
