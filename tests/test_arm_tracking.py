@@ -99,3 +99,34 @@ def test_arm_tracks_reduced_model(name: str, robot: str, tilt: float, ke: float)
     assert met["saturated_steps"] == 0
     assert met["max_tangential_drift_mm"] < 1e-3
     assert met["max_force_prediction_error_n"] < 1e-9
+
+
+def euler_reference(ke: float, n_ctrl: int, h: float) -> np.ndarray:
+    """The reduced loop under MuJoCo's semi-implicit Euler at step h (force from step start)."""
+    sub = round(T_CTRL / h)
+    x1, x2 = X0, 0.0
+    out = np.zeros((n_ctrl + 1, 2))
+    for k in range(n_ctrl + 1):
+        out[k] = (x1, x2)
+        u = pd_law(x1, x2)
+        for _ in range(sub):
+            f = max(0.0, ke * x1 + BE * x2) if x1 > 0 else 0.0
+            x2 += h * (u - f) / M
+            x1 += h * x2
+    return out
+
+
+@pytest.mark.parametrize("timestep", [5e-4, 2.5e-4])
+def test_remaining_error_is_the_integrator(timestep: float) -> None:
+    """The arm equals the Euler-discretised reduced model to ~1e-6 mm; vs the exact flow the
+    error is O(timestep) (MuJoCo's semi-implicit Euler leads by ~timestep*x2/2)."""
+    ke, n = 50.0, round(1.5 / T_CTRL)
+    cfg = ArmConfig(timestep=timestep, control_period=T_CTRL)
+    arm, _ = arm_run(cfg, ke, n)
+    eul = euler_reference(ke, n, timestep)
+    exact, _ = reference(ke, n)
+    d_euler = np.max(np.abs(arm[:, 0] - eul[:, 0]))
+    d_exact = np.max(np.abs(arm[:, 0] - exact[:, 0]))
+    print(f"\ndt={timestep}: max|arm - euler| = {d_euler:.2e} mm, max|arm - exact| = {d_exact:.2e}")
+    assert d_euler < 2e-5
+    assert d_exact < 2e3 * timestep * 1e-3  # ~1.6 mm/s * dt, O(dt)
