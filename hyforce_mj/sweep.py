@@ -138,7 +138,8 @@ def boundary(case: Case) -> dict[str, Any]:
 
     near, far, status = -p.start, None, "bisected"
     if not clean(near):
-        status, near = "bounces_at_start", None
+        status, near, far = f"fails_at_start ({runs[0]['termination']}, "\
+                            f"{runs[0]['bounces']} bounces)", None, near
     else:
         while True:
             x = max(2.0 * near, -p.cap)
@@ -181,8 +182,8 @@ def boundary(case: Case) -> dict[str, Any]:
 def _x0_text(rec: dict[str, Any], cap: float) -> str:
     if rec["status"] == "beyond_cap":
         return f"<{-cap!r}"
-    if rec["status"] == "bounces_at_start":
-        return "bounce"
+    if rec["status"].startswith("fails_at_start"):
+        return "none:" + rec["status"].split("(")[1].split(",")[0]
     return repr(rec["x0"])
 
 
@@ -224,7 +225,9 @@ def tables(params: SweepParams, recs: dict[str, dict[str, Any]], raw: dict[str, 
             "cases": [recs[k] for k in sorted(recs)]}
     md += ["", f"Units: mm, mm/s, N. x0 = farthest start x1(0) (x2(0) = 0, q = 0) without "
            f"bounce ({BOUNCE_DEFINITION}), tolerance {meta['tolerance']}; '<-cap' = no bounce "
-           "up to the cap. kf paper at ke = 10 is a misprint (text: 40). The paper's x0 "
+           "up to the cap; 'none:zeno' = not clean even from -start (e.g. threshold gamma = "
+           "gamma2 > fd at ke = 1: the force equilibrium is below the threshold). kf paper at "
+           "ke = 10 is a misprint (text: 40). The paper's x0 "
            "columns do not follow from simulating the stated model; ours are not tuned.",
            f"Monotonicity assumption: {meta['assumption']}; violations: {viol or 'none'}."]
     return "\n".join(csv) + "\n", "\n".join(md) + "\n", meta
