@@ -21,7 +21,7 @@ consistent null-space projector; the task-space form ``F = Lambda a + mu + p`` i
   ``m x1'' = u - f``. ``f`` is the contact force MuJoCo applies *in this very physics step*: the
   soft-contact force is affine in the applied torque (one frictionless row, Newton solver:
   ``f = (a_ref - J_c M^-1 (tau - h)) / (A + R)``, ``A = J_c M^-1 J_c^T``), and tau is affine in f,
-  so the pair is solved in closed form (:meth:`OSC.torque`). This is ideal force feedback at the
+  so the pair is solved in closed form (:meth:`OSC.force`). This is ideal force feedback at the
   physics rate without delay; using the previous step's force instead would act on the arm's
   *true* mass (~3 kg) and distort the 1000 kg plant beyond recognition.
 * ``natural`` (eq. 3 literally): ``F = Lambda (a_hold - J'v) + e3 u + mu``; then
@@ -30,7 +30,6 @@ consistent null-space projector; the task-space form ``F = Lambda a + mu + p`` i
 
 from __future__ import annotations
 
-import mujoco
 import numpy as np
 import pinocchio as pin
 
@@ -66,8 +65,11 @@ class OSC:
         self.c_row = 0
         self.aref = 0.0
         self.r_c = 0.0
-        self.tau_a = np.zeros(n)
+        self.tau_0 = np.zeros(n)
+        self.tau_u = np.zeros(n)
         self.tau_b = np.zeros(n)
+        self.g_0 = self.g_u = self.denom = 0.0
+        self.fresh = False
         self.p = np.zeros(3)
         self.pdot = np.zeros(3)
         self.q_post = np.zeros(n)
@@ -99,18 +101,16 @@ class OSC:
         self.p[:] = pd.oMf[w.tip_frame].translation
         self.twist = self.jac @ v
         self.pdot[:] = self.twist[:3]
-        self.contact = False
-        self.other_constraints = False
-        nv = self.jc.shape[0]
-        for i in range(d.nefc):
-            if d.efc_type[i] == mujoco.mjtConstraint.mjCNSTR_CONTACT_FRICTIONLESS:
-                self.contact = True
-                self.c_row = i
-                self.jc[:] = d.efc_J[i * nv:(i + 1) * nv]  # dense, row-major
-                self.aref = float(d.efc_aref[i])
-                self.r_c = float(d.efc_R[i])
-            else:
-                self.other_constraints = True
+        self.fresh = False
+        nefc = d.nefc
+        self.contact = d.ncon > 0 and nefc > 0  # one tip/plate contact, condim 1: one row
+        self.other_constraints = nefc > (1 if self.contact else 0)  # e.g. joint limits
+        if self.contact:
+            nv = self.jc.shape[0]
+            i = self.c_row = int(d.contact.efc_address[0])
+            self.jc[:] = d.efc_J[i * nv:(i + 1) * nv]  # dense, row-major
+            self.aref = float(d.efc_aref[i])
+            self.r_c = float(d.efc_R[i])
 
     def _hold_accel(self) -> np.ndarray:
         """PD accelerations of the five held directions (normal component zero)."""
@@ -120,12 +120,8 @@ class OSC:
         a[3:] = -self.kh * pin.log3(rot @ self.r_ref.T) - self.dh * self.twist[3:]
         return a
 
-    def torque(self, u: float) -> tuple[np.ndarray, float]:
-        """Joint torques [N*m] for the normal force command u [N] and MuJoCo's force f [N].
-
-        tau = tau_a + tau_b f is affine in the contact force f; f solves MuJoCo's soft-contact
-        law ``f = max(0, (a_ref - J_c M^-1 (tau - h)) / (A + R))`` exactly.
-        """
+    def _compute(self) -> None:
+        """u-independent parts: tau = tau_0 + tau_u u + tau_b f, a0 = g_0 + g_u u + g_b f."""
         jac, minv = self.jac, self.minv
         a = self._hold_accel()
         rhs = self.rhs
@@ -139,24 +135,37 @@ class OSC:
             rhs[:, 2] = 0.0
         lam = np.linalg.solve(jac @ minv @ jac.T, rhs)  # Lambda @ [a - J'v, e3, J M^-1 tau_0]
         f_lam = jac.T @ lam  # J^T Lambda (...)
-        tau_a = self.tau_a
-        tau_a[:] = f_lam[:, 0] + self.h
+        self.tau_0 = f_lam[:, 0] + self.h
         if mq is not None:
-            tau_a += mq - f_lam[:, 2]
+            self.tau_0 += mq - f_lam[:, 2]
         if self.shaped:
-            tau_a += f_lam[:, 1] * (u / self.mass_kg)
-            self.tau_b[:] = -f_lam[:, 1] / self.mass_kg - self.jc
+            self.tau_u = f_lam[:, 1] / self.mass_kg
+            self.tau_b = -self.tau_u - self.jc
         else:
-            tau_a += (jac.T @ self.e6) * u
-            self.tau_b[:] = 0.0
-        f = 0.0
+            self.tau_u = jac.T @ self.e6
+            self.tau_b = np.zeros_like(self.tau_u)
         if self.contact:
             mjc = minv @ self.jc
-            g_a = mjc @ (tau_a - self.h)
-            g_b = mjc @ self.tau_b
-            denom = float(mjc @ self.jc) + self.r_c + g_b
-            f = max(0.0, (self.aref - g_a) / denom)
-        return tau_a + self.tau_b * f, f
+            self.g_0 = float(mjc @ (self.tau_0 - self.h))
+            self.g_u = float(mjc @ self.tau_u)
+            self.denom = float(mjc @ self.jc) + self.r_c + float(mjc @ self.tau_b)
+        self.fresh = True
+
+    def force(self, u: float) -> float:
+        """MuJoCo's contact force [N] at this state under command u: exact soft-contact law
+        ``f = max(0, (a_ref - J_c M^-1 (tau - h)) / (A + R))`` with tau affine in f."""
+        if not self.contact:
+            return 0.0
+        if not self.fresh:
+            self._compute()
+        return max(0.0, (self.aref - self.g_0 - self.g_u * u) / self.denom)
+
+    def torque(self, u: float) -> tuple[np.ndarray, float]:
+        """Joint torques [N*m] for the normal force command u [N], and the contact force f [N]."""
+        if not self.fresh:
+            self._compute()
+        f = self.force(u)
+        return self.tau_0 + self.tau_u * u + self.tau_b * f, f
 
     def natural_mass(self) -> float:
         """Apparent mass along e3 of the natural variant, 1/(J M^-1 J^T)_33 [kg]."""

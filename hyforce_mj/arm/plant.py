@@ -130,7 +130,7 @@ class ArmPlant:
     def state(self) -> PlantState:
         """t [s], x1 [mm], x2 [mm/s], fc [N] (MuJoCo's contact force at this state, u held)."""
         x1, x2 = self._x()
-        f = self.osc.torque(self._u)[1] if self.osc.contact else 0.0
+        f = self.osc.force(self._u)
         return PlantState(float(self.world.mj_data.time), x1, x2, f)
 
     def step(self, u: float, dt: float) -> None:
