@@ -105,12 +105,14 @@ def simulate_exact(
     duration: float,
     output_dt: float = 1e-3,
     max_jumps: int = 10_000,
+    chatter_dwell: float = 0.0,
 ) -> Solution:
     """Solve H_cl from ``(x1, x2, q)`` over ``[0, duration]`` with continuous measurement.
 
     Rows are written on the grid ``k*output_dt`` and at every event (both sides of each
     jump and each contact change). Termination: "time", "jumps" (``max_jumps`` reached),
-    "zeno" (more than 16 jumps at one instant), "diverged" (state beyond 1e9).
+    "zeno" (more than 16 jumps at one instant, or two jumps closer than ``chatter_dwell`` s
+    when that is > 0), "diverged" (state beyond 1e9).
     """
     s = _Run(0.0, 0, float(x1), float(x2), int(q), _cell_of(env, x1, x2))
     trace, jumps, contacts = Trace(), [], []
@@ -138,6 +140,11 @@ def simulate_exact(
                 break
             if s.j >= max_jumps:
                 termination = "jumps"
+                break
+            if chatter_dwell > 0 and jumps and 0 < s.t - jumps[-1].t < chatter_dwell:
+                termination = "zeno"
+                message = (f"mode chatters: jumps {s.t - jumps[-1].t:.3g} s apart (< chatter_dwell"
+                           f" = {chatter_dwell:g} s) at t = {s.t:.9g} s (j = {s.j})")
                 break
             value = s.x1 if fired.signal == "x1" else fc_of(s.cell, s.x1, s.x2)
             jumps.append(Jump(s.t, s.j, s.q, fired.target, fired.signal, value))
@@ -194,7 +201,7 @@ def simulate_exact(
         row()
         if idx == -1:
             break
-    return Solution(trace.array(), jumps, contacts, termination, message)
+    return Solution(trace, jumps, contacts, termination, message)
 
 
 class ReducedPlant:

@@ -18,7 +18,7 @@ from .design import portrait
 from .results import atomic_dir, dumps, read_trajectory, trajectory_csv, versions
 from .run import RunResult
 from .scenario import Scenario, to_dict
-from .trajectory import COLUMNS
+from .trajectory import COLUMNS, Trace
 
 
 def design_view(sc: Scenario) -> dict[str, Any]:
@@ -56,17 +56,27 @@ def summarize(res: RunResult) -> dict[str, Any]:
 def write_run(res: RunResult, out: Path) -> dict[str, Any]:
     """Write the run folder whole (or not at all); return the summary dict."""
     summary = summarize(res)
-    data = res.solution.data
-    data = data[np.all(np.isfinite(data), axis=1)]  # never present NaN rows as results
     with atomic_dir(out) as tmp:
         (tmp / "summary.json").write_text(dumps(summary) + "\n")
-        (tmp / "trajectory.csv").write_text(trajectory_csv(data))
+        with open(tmp / "trajectory.csv", "w", encoding="utf-8") as f:
+            f.write(",".join(COLUMNS) + "\n")
+            for block in res.solution.trace.blocks():
+                block = block[np.all(np.isfinite(block), axis=1)]  # never present NaN rows
+                f.write(trajectory_csv(block, header=False))
         jl = ["t,j,q_from,q_to,signal,value"] + [
             f"{jp.t!r},{jp.j},{jp.q_from},{jp.q_to},{jp.signal},{jp.value!r}"
             for jp in res.solution.jumps]
         (tmp / "jumps.csv").write_text("\n".join(jl) + "\n")
-        _figures(tmp, data, summary)
+        _figures(tmp, _decimated(res.solution.trace), summary)
     return summary
+
+
+def _decimated(trace: Trace, max_rows: int = 200_000) -> np.ndarray:
+    """Rows for the figures: all of a normal run, every k-th row of a very long one."""
+    k = max(1, -(-trace.n // max_rows))
+    parts = [b[::k] for b in trace.blocks()] if k > 1 else list(trace.blocks())
+    data = np.concatenate(parts) if parts else np.zeros((0, len(COLUMNS)))
+    return data[np.all(np.isfinite(data), axis=1)]
 
 
 def _figures(folder: Path, data: np.ndarray, summary: dict[str, Any]) -> list[Path]:

@@ -70,10 +70,11 @@ def atomic_write_text(path: str | Path, text: str) -> None:
         raise
 
 
-def trajectory_csv(data: np.ndarray) -> str:
+def trajectory_csv(data: np.ndarray, header: bool = True) -> str:
     """CSV text with full float precision (``repr`` round-trips bit for bit)."""
     buf = io.StringIO()
-    buf.write(",".join(COLUMNS) + "\n")
+    if header:
+        buf.write(",".join(COLUMNS) + "\n")
     for row in data:
         buf.write(",".join(repr(float(v)) if i not in (1, 6) else str(int(v))
                            for i, v in enumerate(row)) + "\n")

@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from .control import Measurement, SwitchedController
+from .errors import RunError
 from .hybrid import ReducedPlant, simulate_exact
 from .plant import StepPlant
 from .scenario import Scenario
@@ -63,11 +64,14 @@ def run_sampled(
     penetration_limit: float = math.inf,
     progress: Progress | None = None,
     observer: Observer | None = None,
+    chatter_dwell: float = 0.0,
 ) -> Solution:
     """Sampled closed loop: measure, jump (controller.settle), hold u for ``period`` s.
 
     Stops as "diverged" (state not finite or x1 beyond ``penetration_limit`` mm) with the
-    time and step, and as "jumps" after ``max_jumps`` switches.
+    time and step, as "zeno" when two jumps come closer than ``chatter_dwell`` s (if > 0),
+    and as "jumps" after ``max_jumps`` switches. A ``RunError`` of the plant (e.g. the arm's
+    own divergence check) ends the run as "diverged" with its message.
     """
     n = int(round(duration / period))
     trace, jumps = Trace(), []
@@ -98,6 +102,11 @@ def run_sampled(
                 termination, message = "jumps", f"max_jumps = {max_jumps} reached at t = {s.t:.6g} s"
                 break
             signal = controller.guards(q)[0].signal
+            if chatter_dwell > 0 and jumps and s.t - jumps[-1].t < chatter_dwell:
+                termination = "zeno"
+                message = (f"mode chatters: jumps {s.t - jumps[-1].t:.3g} s apart "
+                           f"(< chatter_dwell = {chatter_dwell:g} s) at t = {s.t:.6g} s (step {k})")
+                break
             jumps.append(Jump(s.t, j, q, nq, signal, y.x1 if signal == "x1" else y.fc))
             j += 1
             q = nq
@@ -108,10 +117,14 @@ def run_sampled(
         if k == n:
             break
         prev = s
-        plant.step(u, period)
+        try:
+            plant.step(u, period)
+        except RunError as e:
+            termination, message = "diverged", str(e)
+            break
         if progress is not None and k % every == 0:
             progress(k / n)
-    return Solution(trace.array(), jumps, contacts, termination, message)
+    return Solution(trace, jumps, contacts, termination, message)
 
 
 def _contact_from_samples(a: Any, b: Any) -> list[ContactEvent]:
@@ -146,7 +159,8 @@ def run(sc: Scenario, plant_kind: str | None = None, period: float | None = None
     if kind == "reduced" and observer is None and not (period or sc.noise.sample_time > 0):
         ctrl = sc.build_controller()
         sol = simulate_exact(ctrl, sc.env, sc.plant.mass, sc.initial.x1, sc.initial.x2,
-                             sc.initial.q, sc.run.duration, sc.run.output_dt, sc.run.max_jumps)
+                             sc.initial.q, sc.run.duration, sc.run.output_dt, sc.run.max_jumps,
+                             sc.run.chatter_dwell)
         if sol.termination == "time" and float(np.max(sol.column("x1"))) > limit:
             sol.termination = "diverged"
             sol.message = f"penetration passed {limit:.6g} mm"
@@ -157,10 +171,6 @@ def run(sc: Scenario, plant_kind: str | None = None, period: float | None = None
     if not p > 0:
         p = sc.run.output_dt  # an observed reduced run without a sensor period
     sol = run_sampled(plant, ctrl, Sensor(sc.noise), sc.initial.q, sc.run.duration, p,
-                      sc.run.max_jumps, limit, progress, observer)
-    extras: dict[str, Any] = {}
+                      sc.run.max_jumps, limit, progress, observer, sc.run.chatter_dwell)
     metrics = getattr(plant, "metrics", None)
-    if metrics is not None:
-        extras.update(metrics())
-    sol.extras = extras
-    return RunResult(sc, sol, kind, p, extras)
+    return RunResult(sc, sol, kind, p, metrics() if metrics is not None else {})

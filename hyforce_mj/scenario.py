@@ -10,7 +10,8 @@
                    p1 = 2, p2 = 0.005 (Lemma 5.1's P_f eigenvalues, used by design = "auto")
     [initial]      x1 [mm] = -1;  x2 [mm/s] = 0;  q = 0 | 1
     [noise]        force_std [N], position_std [mm], velocity_std [mm/s], seed, sample_time [s]
-    [run]          duration [s] = 10;  output_dt [s] = 1e-3;  max_jumps = 10000
+    [run]          duration [s] = 10;  output_dt [s] = 1e-3;  max_jumps = 10000;
+                   chatter_dwell [s] = 0 (> 0: jumps closer than this stop the run as "zeno")
     [arm]          see hyforce_mj.arm.config (only with plant.kind = "arm")
 
 With ``design = "auto"`` the missing kf, x1d, gamma1, gamma2 come from the design
@@ -87,6 +88,7 @@ class RunConfig:
     duration: float = 10.0
     output_dt: float = 1e-3
     max_jumps: int = 10_000
+    chatter_dwell: float = 0.0  #: s; two jumps closer than this stop the run (0 = off)
 
 
 @dataclass(frozen=True)
@@ -152,7 +154,7 @@ _POSITIVE = {("plant", "mass"), ("environment", "ke"), ("environment", "be"),
              ("controller", "p2"), ("run", "duration"), ("run", "output_dt"),
              ("run", "max_jumps")}
 _NONNEG = {("noise", "force_std"), ("noise", "position_std"), ("noise", "velocity_std"),
-           ("noise", "sample_time"), ("noise", "seed"), ("controller", "gamma1"),
+           ("noise", "sample_time"), ("noise", "seed"), ("run", "chatter_dwell"), ("controller", "gamma1"),
            ("controller", "gamma2"), ("controller", "gamma")}
 
 
@@ -231,6 +233,11 @@ def from_dict(raw: dict[str, Any], name: str = "scenario", source_hash: str = ""
 
         arm = arm_config_from_dict(raw.get("arm", {}), prefix="arm")
     ctrl, des = _resolve_controller(ctrl, parts["environment"], plant)
+    period, where = noise.sample_time, "noise.sample_time"
+    if period <= 0 and arm is not None:
+        period, where = arm.control_period, "arm.control_period"
+    if period > 0:
+        check_period(where, period, ctrl, parts["environment"], plant.mass)
     return Scenario(plant, parts["environment"], ctrl, parts["initial"], noise, parts["run"],
                     arm, des, name, source_hash, copy.deepcopy(raw))
 
@@ -262,6 +269,27 @@ def _resolve_controller(c: ControllerConfig, env: EnvironmentConfig,
     if c.law == "threshold" and c.gamma is None:
         c = replace(c, gamma=c.gamma2)
     return c, des
+
+
+SAMPLING_BOUND = 0.3  #: largest rate*dt accepted for a sampled (zero-order-hold) loop
+
+
+def loop_rate(c: ControllerConfig, env: EnvironmentConfig, mass: float) -> float:
+    """Fastest rate of the closed loop [1/s]: max of kf*be/m, sqrt(kf*ke/m) (force loop),
+    sqrt(kp + ke/m), kd + be/m (position loop in contact)."""
+    ke, be = env.ke / mass, env.be / mass
+    kf = float(c.kf)  # type: ignore[arg-type]
+    return max(kf * be, math.sqrt(kf * ke), math.sqrt(c.kp + ke), c.kd + be)
+
+
+def check_period(where: str, dt: float, c: ControllerConfig, env: EnvironmentConfig,
+                 mass: float) -> None:
+    """Refuse a control/sensor period too coarse for the loop (rate*dt > SAMPLING_BOUND)."""
+    rate = loop_rate(c, env, mass)
+    if rate * dt > SAMPLING_BOUND:
+        raise ScenarioError(where, f"{dt:g} s is too coarse for this loop: rate*dt = "
+                                   f"{rate * dt:.3g} > {SAMPLING_BOUND} (rate {rate:.4g} 1/s from "
+                                   f"kf, ke, be, kp, kd, mass); use <= {SAMPLING_BOUND / rate:.3g} s")
 
 
 def load(path: str | Path) -> Scenario:

@@ -15,6 +15,8 @@ Definitions used in every summary (stated in result files too):
 from __future__ import annotations
 
 import math
+import tempfile
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -46,35 +48,97 @@ class ContactEvent:
     x2: float  #: normal velocity at the event [mm/s]
 
 
-@dataclass
 class Trace:
-    """Row recorder; columns as in ``COLUMNS`` (x1 mm, x2 mm/s, fc/fm/u N)."""
+    """Row recorder (columns ``COLUMNS``: x1 mm, x2 mm/s, fc/fm/u N) with flat memory.
 
-    rows: list[tuple[float, ...]] = field(default_factory=list)
+    Rows are gathered in blocks of ``BLOCK`` rows; past ``keep`` rows in memory the blocks
+    are spilled to an anonymous temporary file, so a long run holds at most ``keep`` rows.
+    ``blocks()`` streams everything back in order; ``array()`` materialises it.
+    """
+
+    BLOCK = 4096
+
+    def __init__(self, keep: int = 262_144) -> None:
+        self._rows: list[tuple[float, ...]] = []
+        self._blocks: list[np.ndarray] = []
+        self._in_memory = 0
+        self._keep = keep
+        self._spill: Any = None
+        self._spilled = 0
+        self.n = 0
+        self.max_x1 = -math.inf
+        self.last: tuple[float, ...] | None = None
 
     def add(self, t: float, j: int, x1: float, x2: float, fc: float, fm: float, q: int,
             u: float) -> None:
-        self.rows.append((t, float(j), x1, x2, fc, fm, float(q), u))
+        self._rows.append((t, float(j), x1, x2, fc, fm, float(q), u))
+        if len(self._rows) >= self.BLOCK:
+            self._flush_rows()
 
     def extend(self, block: np.ndarray) -> None:
-        self.rows.extend(map(tuple, block))
+        self._flush_rows()
+        self._push(np.ascontiguousarray(block, dtype=float))
+
+    def _flush_rows(self) -> None:
+        if self._rows:
+            rows, self._rows = self._rows, []
+            self._push(np.asarray(rows, dtype=float))
+
+    def _push(self, block: np.ndarray) -> None:
+        if not len(block):
+            return
+        self.n += len(block)
+        self.max_x1 = max(self.max_x1, float(np.max(block[:, 2])))
+        self.last = tuple(block[-1])
+        self._blocks.append(block)
+        self._in_memory += len(block)
+        if self._in_memory > self._keep:
+            if self._spill is None:
+                self._spill = tempfile.TemporaryFile()
+            for b in self._blocks:
+                self._spill.write(b.tobytes())
+                self._spilled += len(b)
+            self._blocks, self._in_memory = [], 0
+
+    def blocks(self, rows: int = 65_536) -> Iterator[np.ndarray]:
+        """All rows in order, in blocks (spilled part read back ``rows`` at a time)."""
+        self._flush_rows()
+        if self._spill is not None:
+            self._spill.flush()
+            self._spill.seek(0)
+            left = self._spilled
+            width = len(COLUMNS)
+            while left > 0:
+                k = min(rows, left)
+                yield np.frombuffer(self._spill.read(k * width * 8), dtype=float).reshape(k, width)
+                left -= k
+            self._spill.seek(0, 2)
+        yield from self._blocks
 
     def array(self) -> np.ndarray:
-        if not self.rows:
+        parts = list(self.blocks())
+        if not parts:
             return np.zeros((0, len(COLUMNS)))
-        return np.asarray(self.rows, dtype=float)
+        return np.concatenate(parts)
 
 
 @dataclass
 class Solution:
     """Outcome of one run of either plant."""
 
-    data: np.ndarray  #: (N, len(COLUMNS)) trajectory rows
+    trace: Trace  #: the trajectory rows (``data`` materialises them)
     jumps: list[Jump]
     contacts: list[ContactEvent]
     termination: str  #: one of TERMINATIONS
     message: str = ""  #: where and when, for failed runs
-    extras: dict[str, Any] = field(default_factory=dict)
+    _cache: np.ndarray | None = field(default=None, repr=False)
+
+    @property
+    def data(self) -> np.ndarray:
+        """All rows as an (N, len(COLUMNS)) array (materialised once, then cached)."""
+        if self._cache is None or len(self._cache) != self.trace.n:
+            self._cache = self.trace.array()
+        return self._cache
 
     def column(self, name: str) -> np.ndarray:
         return self.data[:, COLUMNS.index(name)]
@@ -91,8 +155,8 @@ class Solution:
         bounces = sum(1 for c in releases if c.t > first)
         times = [jp.t for jp in self.jumps]
         dwell = float(np.min(np.diff(times))) if len(times) > 1 else None
-        last = self.data[-1] if len(self.data) else np.full(len(COLUMNS), math.nan)
-        x1 = self.data[:, 2] if len(self.data) else np.zeros(1)
+        self.trace._flush_rows()
+        last = self.trace.last or (math.nan,) * len(COLUMNS)
         return {
             "switches": len(self.jumps),
             "bounces": bounces,
@@ -105,7 +169,7 @@ class Solution:
             "final_velocity": float(last[3]),
             "final_force": float(last[4]),
             "final_mode": int(last[6]) if math.isfinite(last[6]) else None,
-            "max_penetration": float(np.max(x1)),
+            "max_penetration": self.trace.max_x1,
             "min_dwell": dwell,
             "termination": self.termination,
             "message": self.message,
