@@ -138,10 +138,11 @@ class Journal:
             self.records.setdefault(rec["key"], rec["data"])
         self._fd = self._open()
 
-    def _append(self, obj: dict[str, Any]) -> None:
+    def _append(self, obj: dict[str, Any]) -> str:
         line = json.dumps(obj, sort_keys=True, separators=(",", ":"), allow_nan=True) + "\n"
         os.write(self._fd, line.encode("utf-8"))
         os.fsync(self._fd)
+        return line
 
     def __contains__(self, key: str) -> bool:
         return key in self.records
@@ -150,9 +151,9 @@ class Journal:
         """Record one finished case (durable when this returns)."""
         if key in self.records:
             return
-        self._append({"type": "record", "key": key, "data": data})
-        # keep exactly what a reader would get back from the file
-        self.records[key] = json.loads(json.dumps(data, allow_nan=True))
+        line = self._append({"type": "record", "key": key, "data": data})
+        # keep exactly what a reader gets back from the file (key order too)
+        self.records[key] = json.loads(line)["data"]
 
     def close(self) -> None:
         os.close(self._fd)

@@ -1,0 +1,84 @@
+"""Force-noise Monte Carlo: hysteresis vs threshold switching, seeds, journal. Units: N, mm, s."""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import pytest
+
+from hyforce_mj.errors import InputError
+from hyforce_mj.montecarlo import MCParams, MCTask, montecarlo, one_run, run_seed
+from hyforce_mj.scenario import load
+
+NOMINAL = Path(__file__).resolve().parents[1] / "scenarios" / "paper_nominal.toml"
+RUNS = 8
+
+
+@pytest.fixture(scope="module")
+def sc():
+    return load(NOMINAL)
+
+
+@pytest.fixture(scope="module")
+def mc(sc, tmp_path_factory):
+    out = tmp_path_factory.mktemp("mc")
+    params = MCParams(sigma=(0.5,), runs=RUNS, laws=("hybrid", "threshold"), seed=7,
+                      sample_time=1e-3)
+    meta = montecarlo(sc, params, out, workers=2, progress=False)
+    return out, params, {r["law"]: r for r in meta["rows"]}
+
+
+def test_hysteresis_switches_far_less_than_threshold(mc):
+    out, _, rows = mc
+    h, t = rows["hybrid"], rows["threshold"]
+    assert h["runs"] == t["runs"] == RUNS
+    assert h["bounce_rate"] == 0.0 and h["failed"] == 0
+    assert h["false_detections_mean"] == 0.0
+    # measured (seed 7, 8 runs): hybrid ~2.4 switches/run, threshold ~15 (ratio ~6)
+    assert t["switches_mean"] >= 3.0 * h["switches_mean"]
+    assert h["switches_max"] <= 5
+    # both settle at the force set-point fd = 5 N, x1F = 0.5 mm
+    for r in (h, t):
+        assert r["final_q1_rate"] == 1.0
+        assert r["final_fc_mean"] == pytest.approx(5.0, abs=0.3)
+        assert r["final_x1_mean"] == pytest.approx(0.5, abs=0.03)
+        assert 0.0 < r["rms_error_mean"] < 0.5
+    rows_csv = list(csv.DictReader((out / "montecarlo.csv").open()))
+    assert [r["law"] for r in rows_csv] == ["hybrid", "threshold"]
+    assert float(rows_csv[0]["switches_mean"]) == h["switches_mean"]
+    assert "| hybrid | 0.5 | 8 | 0 |" in (out / "montecarlo.md").read_text()
+
+
+def test_seeds_reproduce_runs(sc, mc):
+    out, params, _ = mc
+    journal = [json.loads(x) for x in (out / "journal.jsonl").read_text().splitlines()[1:]]
+    recs = {r["key"]: r["data"] for r in journal}
+    assert len(recs) == 2 * RUNS
+    t = MCTask(sc.raw, "hybrid", 0, 3, params)
+    again = one_run(t)
+    assert again == recs[t.key]  # bit for bit (floats round-trip through JSON)
+    assert again["seed"] == run_seed(7, 0, 3)
+    seeds = {run_seed(7, s, i) for s in range(3) for i in range(50)}
+    assert len(seeds) == 150 and run_seed(8, 0, 3) != run_seed(7, 0, 3)
+    other = one_run(MCTask(sc.raw, "hybrid", 0, 3,
+                           MCParams(sigma=(0.5,), runs=RUNS, seed=8)))
+    assert other["rms_error"] != again["rms_error"]
+
+
+def test_resume_and_refuse(sc, tmp_path):
+    raw_sc = sc.with_values(run={"duration": 2.0})
+    params = MCParams(sigma=(1.0,), runs=2, laws=("hybrid",), seed=1)
+    montecarlo(raw_sc, params, tmp_path, workers=1, progress=False)
+    first = (tmp_path / "montecarlo.csv").read_bytes()
+    j = tmp_path / "journal.jsonl"
+    lines = j.read_text().splitlines(keepends=True)
+    j.write_text("".join(lines[:-1]) + lines[-1][:20])  # drop one record, leave a partial line
+    meta = montecarlo(raw_sc, params, tmp_path, workers=1, progress=False)
+    assert meta["computed_runs"] == 1
+    assert (tmp_path / "montecarlo.csv").read_bytes() == first
+    with pytest.raises(InputError) as e:
+        montecarlo(raw_sc, MCParams(sigma=(1.0,), runs=3, laws=("hybrid",), seed=1), tmp_path,
+                   workers=1, progress=False)
+    assert e.value.field == "--out"
