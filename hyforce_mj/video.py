@@ -18,8 +18,10 @@ from __future__ import annotations
 import argparse
 import math
 import os
+import queue
 import signal
 import sys
+import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -113,6 +115,205 @@ def make_renderer(model: mujoco.MjModel, width: int, height: int, preset: Preset
     return r
 
 
+# ----------------------------------------------------------------------------- scenes
+PAD = 0.08  #: reduced scene: uncompressed pad thickness [m]
+_SKY = dict(rgb1=[0.62, 0.76, 0.92], rgb2=[0.1, 0.12, 0.2], width=256, height=256)
+_GRID = dict(rgb1=[0.82, 0.82, 0.8], rgb2=[0.62, 0.62, 0.6], width=256, height=256)
+_REDUCED_XML = f"""<mujoco><visual><headlight ambient=".35 .35 .35" diffuse=".45 .45 .45"/></visual>
+<asset><texture name="sky" type="skybox" builtin="gradient" rgb1=".62 .76 .92" rgb2=".1 .12 .2"
+ width="256" height="256"/><texture name="grid" type="2d" builtin="checker" rgb1=".82 .82 .8"
+ rgb2=".62 .62 .6" width="256" height="256"/>
+<material name="floor" texture="grid" texrepeat="10 10" reflectance=".25"/></asset>
+<worldbody><light pos=".4 -.6 1.2" dir="-.4 .6 -1.2" diffuse=".6 .6 .6" castshadow="true"/>
+<geom name="floor" type="plane" size="3 3 .01" pos="0 0 {-PAD - 0.04}" material="floor"/>
+<geom name="plate" type="box" size=".25 .2 .02" pos="0 0 {-PAD - 0.02}" rgba=".35 .45 .6 1"/>
+<geom name="pad" type="box" size=".08 .08 {PAD / 2}" pos="0 0 {-PAD / 2}" rgba=".55 .75 .9 1"/>
+<body name="tool"><joint name="x1" type="slide" axis="0 0 -1"/>
+<geom type="box" size=".04 .04 .04" pos="0 0 .04" rgba=".85 .2 .15 1"/>
+<geom type="cylinder" size=".012 .3" pos="0 0 .38" rgba=".7 .7 .72 1"/></body></worldbody></mujoco>"""
+
+
+def reduced_model(data: np.ndarray) -> tuple[mujoco.MjModel, float]:
+    """The 1-D scene and its length scale [m shown per mm] (largest |x1| shown as 6 cm)."""
+    reach = float(np.max(np.abs(data[:, 2]))) if len(data) else 1.0
+    return mujoco.MjModel.from_xml_string(_REDUCED_XML), 0.06 / max(reach, 1e-3)
+
+
+def _force_rgba(fc: float, fd: float) -> list[float]:
+    w = min(max(fc / fd, 0.0), 1.5) / 1.5 if fd > 0 else 0.0
+    a, b = np.array([0.55, 0.75, 0.9]), np.array([1.0, 0.5, 0.08])
+    return [*((1 - w) * a + w * b), 1.0]
+
+
+def set_reduced_state(model: mujoco.MjModel, data: mujoco.MjData, x1: float, fc: float, fd: float,
+                      scale: float) -> None:
+    """Block at penetration x1 [mm] (scaled), pad compressed by it, pad colour from fc/fd."""
+    data.qpos[0] = x1 * scale
+    g = model.geom("pad").id
+    half = 0.5 * (PAD - max(x1, 0.0) * scale)
+    model.geom_size[g, 2] = half
+    model.geom_pos[g, 2] = -PAD + half
+    model.geom_rgba[g] = _force_rgba(fc, fd)
+    mujoco.mj_kinematics(model, data)
+
+
+def reduced_camera() -> mujoco.MjvCamera:
+    cam = mujoco.MjvCamera()
+    cam.type = mujoco.mjtCamera.mjCAMERA_FREE
+    cam.lookat[:] = (0.09, 0.0, -0.03)
+    cam.distance, cam.azimuth, cam.elevation = 0.55, 90.0, -12.0
+    return cam
+
+
+def arm_render_model(config: Any) -> mujoco.MjModel:
+    """The arm scene of ``arm.model.mj_spec`` plus floor, skybox and a plate pedestal (visual
+    only, no joints: qpos is the plant's)."""
+    from .arm.model import PLATE_HALF_SIZE, mj_spec
+
+    spec = mj_spec(config)
+    spec.add_texture(name="sky", type=mujoco.mjtTexture.mjTEXTURE_SKYBOX,
+                     builtin=mujoco.mjtBuiltin.mjBUILTIN_GRADIENT, **_SKY)
+    spec.add_texture(name="grid", type=mujoco.mjtTexture.mjTEXTURE_2D,
+                     builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER, **_GRID)
+    mat = spec.add_material(name="floor", texrepeat=[12, 12], reflectance=0.2)
+    mat.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = "grid"
+    wb = spec.worldbody
+    wb.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[3, 3, 0.01], material="floor",
+                contype=0, conaffinity=0)
+    p = np.asarray(config.plate_point, dtype=float) / 1000.0
+    n = np.asarray(config.plate_normal, dtype=float)
+    top = float((p - n * 2 * PLATE_HALF_SIZE[2])[2])
+    if top > 0.05:
+        wb.add_geom(name="pedestal", type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.06, 0.06, top / 2],
+                    pos=[p[0], p[1], top / 2], rgba=[0.3, 0.3, 0.33, 1], contype=0, conaffinity=0)
+    spec.visual.headlight.ambient = [0.3, 0.3, 0.3]
+    return spec.compile()
+
+
+def arm_camera(world: Any, distance: float = 0.7) -> mujoco.MjvCamera:
+    """Free camera on the plate point, looking along the plate (a tangent, tipped 10 deg down
+    within the plate plane; at least 10 deg down), from the side of the base-to-plate line."""
+    n, p = world.plate_normal, world.plate_point
+    z = np.array([0.0, 0.0, 1.0])
+    h = np.array([p[0], p[1], 0.0])
+    h = h / np.linalg.norm(h) if np.linalg.norm(h) > 1e-6 else np.array([1.0, 0.0, 0.0])
+    side = np.cross(z, h)
+    d0 = np.cross(n, z)
+    d0 = side if np.linalg.norm(d0) < 1e-6 else d0 / np.linalg.norm(d0)
+    d0 = d0 if d0 @ side >= 0 else -d0
+    t2 = np.cross(n, d0)
+    t2 = t2 if t2[2] <= 0 else -t2
+    d = math.cos(math.radians(10)) * d0 + math.sin(math.radians(10)) * t2
+    cam = mujoco.MjvCamera()
+    cam.type = mujoco.mjtCamera.mjCAMERA_FREE
+    cam.lookat[:] = p + n * 0.05
+    cam.distance = distance
+    cam.azimuth = math.degrees(math.atan2(d[1], d[0]))
+    cam.elevation = min(math.degrees(math.asin(float(np.clip(d[2], -1, 1)))), -10.0)
+    return cam
+
+
+# ----------------------------------------------------------------------------- overlay
+MODE_RGB = {0: (31, 119, 180), 1: (214, 39, 40)}  #: tab:blue / tab:red (plots.MODE_COLOURS)
+MODE_TEXT = {0: "POSITION", 1: "FORCE"}
+
+
+def _font(size: int) -> Any:
+    """DejaVu Sans (shipped with matplotlib: has the Greek letters), else Pillow's default."""
+    from PIL import ImageFont
+
+    try:
+        import matplotlib
+
+        return ImageFont.truetype(str(Path(matplotlib.get_data_path()) / "fonts/ttf/DejaVuSans.ttf"),
+                                  size)
+    except OSError:
+        return ImageFont.load_default(size=size)
+
+
+class Overlay:
+    """Draws the mode badge, time, title and force strip chart into RGB frames."""
+
+    def __init__(self, sc: Scenario, width: int, height: int, duration: float) -> None:
+        c = sc.controller
+        self.w, self.h, self.duration = width, height, duration
+        self.fd = float(c.fd)
+        g = c.gamma if c.gamma is not None else 0.0
+        self.g1 = float(c.gamma1 if c.gamma1 is not None else g)
+        self.g2 = float(c.gamma2 if c.gamma2 is not None else g)
+        self.fmax = 1.4 * max(self.fd, self.g2, 1e-9)
+        self.fs = max(9, height // 28)
+        self.font = _font(self.fs)
+        self.small = _font(max(8, int(self.fs * 0.72)))
+        self.title = (f"{sc.name}: {sc.plant.kind} plant, {c.law} law, "
+                      f"ke = {sc.environment.ke:g} N/mm, fd = {self.fd:g} N")
+        self.note = ""
+        self.hist: list[tuple[float, float]] = []
+        self.plate_id = -1
+
+    def badge_box(self) -> tuple[int, int, int, int]:
+        """Mode badge (x0, y0, x1, y1) [px]."""
+        m = max(4, self.fs // 2)
+        return m, m, m + int(7.2 * self.fs), m + int(1.9 * self.fs)
+
+    def badge_probe(self) -> tuple[int, int, int, int]:
+        """A text-free patch of the badge (its left margin), for checking its colour."""
+        x0, y0, _, y1 = self.badge_box()
+        return x0 + 2, y0 + 3, x0 + int(0.9 * self.fs) - 2, y1 - 3
+
+    def chart_box(self) -> tuple[int, int, int, int]:
+        m = max(4, self.fs // 2)
+        return int(0.5 * self.w), int(0.68 * self.h), self.w - m, self.h - m
+
+    def tint_plate(self, model: mujoco.MjModel, fc: float) -> None:
+        """Arm scene: plate colour from the measured force (blue -> orange at 1.5 fd)."""
+        if self.plate_id < 0:
+            self.plate_id = model.geom("plate").id
+        model.geom_rgba[self.plate_id] = _force_rgba(fc, self.fd)
+
+    def draw(self, img: np.ndarray, t: float, q: int, fm: float) -> np.ndarray:
+        """The frame with the overlay (t [s], mode q, measured force fm [N])."""
+        from PIL import Image, ImageDraw
+
+        self.hist.append((t, fm))
+        im = Image.fromarray(img)
+        dr = ImageDraw.Draw(im)
+        x0, y0, x1, y1 = self.badge_box()
+        dr.rectangle((x0, y0, x1, y1), fill=MODE_RGB[int(q)])
+        dr.text((x0 + int(0.9 * self.fs), (y0 + y1) // 2), MODE_TEXT[int(q)], font=self.font,
+                fill=(255, 255, 255), anchor="lm")
+        dr.text((self.w - x0, y0), f"t = {t:6.3f} s", font=self.font, fill=(255, 255, 255),
+                anchor="ra", stroke_width=2, stroke_fill=(0, 0, 0))
+        dr.text((x0, y1 + 4), self.title, font=self.small, fill=(255, 255, 255), stroke_width=1,
+                stroke_fill=(0, 0, 0))
+        if self.note:
+            dr.text((x0, y1 + 6 + self.fs), self.note, font=self.small, fill=(255, 255, 160),
+                    stroke_width=1, stroke_fill=(0, 0, 0))
+        self._chart(dr, fm)
+        return np.asarray(im)
+
+    def _chart(self, dr: Any, fm: float) -> None:
+        cx0, cy0, cx1, cy1 = self.chart_box()
+        dr.rectangle((cx0, cy0, cx1, cy1), fill=(20, 22, 28), outline=(160, 160, 160))
+        top = cy0 + self.fs + 4
+        px0, px1 = cx0 + 4, cx1 - int(2.2 * self.fs)
+
+        def y(f: float) -> float:
+            return cy1 - 4 - (cy1 - 4 - top) * min(max(f / self.fmax, -0.05), 1.05)
+
+        for f, col, name in ((self.fd, (60, 200, 60), "fd"), (self.g2, (230, 230, 230), "γ2"),
+                             (self.g1, (150, 150, 150), "γ1")):
+            yy = y(f)
+            for xa in range(px0, px1, 8):  # dashed
+                dr.line((xa, yy, min(xa + 4, px1), yy), fill=col, width=1)
+            dr.text((px1 + 3, yy), name, font=self.small, fill=col, anchor="lm")
+        pts = [(px0 + (px1 - px0) * min(tt / self.duration, 1.0), y(f)) for tt, f in self.hist]
+        if len(pts) > 1:
+            dr.line(pts, fill=(255, 210, 60), width=2)
+        dr.text((cx0 + 4, cy0 + 2), f"measured force fm = {fm:6.2f} N", font=self.small,
+                fill=(255, 210, 60))
+
+
 class FrameSink:
     """Renders, decorates and encodes frames into a temporary file; ``commit`` renames it."""
 
@@ -127,7 +328,11 @@ class FrameSink:
         self.renderer = make_renderer(model, opts.width, opts.height, PRESETS[opts.preset])
         self.writer = iio.get_writer(self.tmp, format="FFMPEG", codec="libx264", fps=opts.fps,
                                      quality=7, macro_block_size=1, pixelformat="yuv420p",
-                                     ffmpeg_log_level="error")
+                                     ffmpeg_log_level="error", output_params=["-preset", "veryfast"])
+        self.queue: queue.Queue[np.ndarray | None] = queue.Queue(maxsize=8)
+        self.error: BaseException | None = None
+        self.thread = threading.Thread(target=self._encode, daemon=True)
+        self.thread.start()
         self.bar = tqdm(total=n_frames, unit="frame", file=sys.stderr, disable=not progress,
                         desc=f"video {out.name}")
         self.count, self.busy = 0, 0.0
@@ -138,13 +343,30 @@ class FrameSink:
         self.renderer.update_scene(self.data, self.cam)
         img = self.renderer.render()
         self.last = self.overlay.draw(img, t, q, fm)
-        self.writer.append_data(self.last)
+        self.put(self.last)
         self.busy += time.perf_counter() - t0
         self.count += 1
         self.bar.update(1)
 
+    def put(self, img: np.ndarray) -> None:
+        """Queue a frame for the encoder thread (overlaps encoding with rendering)."""
+        if self.error is not None:
+            raise self.error
+        self.queue.put(img)
+
+    def _encode(self) -> None:
+        while (img := self.queue.get()) is not None:
+            if self.error is None:
+                try:
+                    self.writer.append_data(img)
+                except BaseException as e:  # noqa: BLE001 - re-raised in the render thread
+                    self.error = e
+
     def close(self, ok: bool) -> None:
         self.bar.close()
+        self.queue.put(None)
+        self.thread.join()
+        ok = ok and self.error is None
         try:
             self.writer.close()
         finally:
@@ -213,7 +435,7 @@ def export(scenario: str | Path | Scenario, out: str | Path, opts: VideoOptions 
             d = res.solution.data
             model, scale = reduced_model(d)
             data = mujoco.MjData(model)
-            overlay.note = f"1-D view, lengths x{scale * 1e3:.3g} (1 mm shown as {scale * 1e3:.3g} mm)"
+            overlay.note = f"1-D view (reduced model), lengths magnified x{scale * 1e3:.3g}"
             sink = FrameSink(path, opts, model, data, reduced_camera(), overlay, n, progress)
             t_col = d[:, 0]
             for k in range(n):
@@ -224,12 +446,14 @@ def export(scenario: str | Path | Scenario, out: str | Path, opts: VideoOptions 
                 sink.frame(tk, int(d[i, 6]), float(d[i, 5]))
         assert sink is not None
         while sink.count < n:  # a run that ended early: hold its last frame
-            sink.writer.append_data(sink.last)
+            sink.put(sink.last)
             sink.count += 1
         ok = True
     finally:
         if sink is not None:
             sink.close(ok)
+            if ok and sink.error is not None:
+                raise InputError("--out", f"encoding failed: {sink.error}")
     return VideoResult(path, sink.count, opts.width, opts.height, opts.fps, duration, res.plant,
                        sink.count / max(sink.busy, 1e-9), time.perf_counter() - t_start,
                        [jp.t for jp in res.solution.jumps])
