@@ -105,6 +105,62 @@ def cmd_plot(a: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def cmd_compare(a: argparse.Namespace) -> int:
+    from .compare import compare
+    from .scenario import load
+
+    sc = load(a.scenario)
+    if a.duration is not None:
+        sc = sc.with_values(run={"duration": a.duration})
+    res = compare(sc)
+    if a.out:
+        from .results import atomic_write_text, dumps
+
+        Path(a.out).parent.mkdir(parents=True, exist_ok=True)
+        atomic_write_text(a.out, dumps(res) + "\n")
+    if a.json:
+        _print_json(res)
+    else:
+        print(f"{res['scenario']}: reduced vs arm at {res['sample_time']:g} s control period")
+        print(f"  max |dx1| = {res['max_dx']:.3g} mm = {100 * res['max_dx_rel']:.3g} % of fd/ke")
+        print(f"  max |dfc| = {res['force_err']:.3g} N = {100 * res['force_err_rel']:.3g} % of fd "
+              f"(outside +-{1e3 * res['event_window']:g} ms of events)")
+        for k in ("switches", "bounces", "contacts"):
+            print(f"  {k}: reduced {res[k]['reduced']}, arm {res[k]['arm']}")
+        d = res["switch_time_diff_max"]
+        print(f"  switch time difference max: {'-' if d is None else f'{d * 1e3:.3g} ms'}")
+    return EXIT_OK
+
+
+def cmd_calibrate(a: argparse.Namespace) -> int:
+    from dataclasses import asdict
+
+    from .arm import calibrate
+    from .arm.config import ROBOT_NAMES
+
+    if a.robot not in ROBOT_NAMES:
+        raise InputError("--robot", f"unknown robot {a.robot!r}; valid: {', '.join(ROBOT_NAMES)}")
+    from .arm.config import ArmConfig
+
+    cal = calibrate(a.robot, a.ke, a.be, timestep=a.timestep or ArmConfig().timestep)
+    d = asdict(cal)
+    if a.out:
+        from .results import atomic_write_text, dumps
+
+        Path(a.out).parent.mkdir(parents=True, exist_ok=True)
+        atomic_write_text(a.out, dumps(d) + "\n")
+    if a.json:
+        _print_json(d)
+    else:
+        print(f"press test on the {cal.robot}, timestep {cal.timestep:g} s, {cal.n_samples} samples")
+        print(f"  ke: target {cal.ke_target:g} N/mm, identified {cal.ke_identified:.6g} "
+              f"({100 * cal.ke_error:+.4f} %)")
+        print(f"  be: target {cal.be_target:g} N*s/mm, identified {cal.be_identified:.6g} "
+              f"({100 * cal.be_error:+.4f} %)")
+        print(f"  residual RMS {cal.residual_rms_n:.3g} N; sqrt(ke/m_true)*dt = {cal.omega_dt:.3g}")
+    return EXIT_OK
+
+
 # ----------------------------------------------------------------------------- parser
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="hyforce", description="hybrid contact detection and force regulation "
@@ -135,6 +191,25 @@ def build_parser() -> argparse.ArgumentParser:
                    help="override plant.kind")
     r.add_argument("--json", action="store_true", help="print the summary as JSON")
     r.set_defaults(func=cmd_run)
+
+    c = sub.add_parser("compare", help="run a scenario on the reduced model and the arm; "
+                                       "report their agreement along the normal")
+    c.add_argument("scenario")
+    c.add_argument("--duration", type=_num("duration", positive=True), default=None,
+                   help="override run.duration [s]")
+    c.add_argument("--out", default=None, help="also write the JSON to this file")
+    c.add_argument("--json", action="store_true")
+    c.set_defaults(func=cmd_compare)
+
+    k = sub.add_parser("calibrate", help="press test: identify the plate's ke, be on the arm")
+    k.add_argument("--ke", type=_num("ke", positive=True), required=True, help="[N/mm]")
+    k.add_argument("--be", type=_num("be", positive=True), required=True, help="[N*s/mm]")
+    k.add_argument("--robot", default="panda", help="panda | ur5")
+    k.add_argument("--timestep", type=_num("timestep", positive=True), default=None,
+                   help="MuJoCo timestep [s] (default: the [arm] default, 2.5e-4)")
+    k.add_argument("--out", default=None, help="also write the JSON to this file")
+    k.add_argument("--json", action="store_true")
+    k.set_defaults(func=cmd_calibrate)
 
     pl = sub.add_parser("plot", help="redraw the figures of a saved result folder")
     pl.add_argument("result_dir")

@@ -167,7 +167,11 @@ def run(sc: Scenario, plant_kind: str | None = None, period: float | None = None
         return RunResult(sc, sol, kind, 0.0)
     plant, p = make_plant(sc, kind)
     p = period or p
-    ctrl = sc.build_controller(mass=plant.mass)
+    if abs(plant.mass - sc.plant.mass) > 1e-12 * sc.plant.mass:
+        # the arm without inertia shaping: its own apparent mass along the normal is the
+        # plant mass; the design (if auto) is redone for it, gains scale with it
+        sc = sc.with_values(plant={"mass": plant.mass})
+    ctrl = sc.build_controller()
     if not p > 0:
         p = sc.run.output_dt  # an observed reduced run without a sensor period
     sol = run_sampled(plant, ctrl, Sensor(sc.noise), sc.initial.q, sc.run.duration, p,

@@ -14,7 +14,7 @@ KE_VALUES = [1.0, 5.0, 10.0, 25.0, 50.0, 100.0, 200.0, 500.0]
 
 @pytest.mark.parametrize("ke", KE_VALUES)
 def test_calibration_within_one_percent(ke: float) -> None:
-    c = calibrate("panda", ke, 0.3, timestep=5e-4)
+    c = calibrate("panda", ke, 0.3, timestep=ArmConfig().timestep)
     assert c.n_samples > 300
     assert abs(c.ke_error) < 0.01 and abs(c.be_error) < 0.01
     assert abs(c.ke_identified / ke - 1) == pytest.approx(abs(c.ke_error))

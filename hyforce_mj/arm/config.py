@@ -13,7 +13,7 @@ plate_normal                [0, 0, 1]          -          outward surface normal
 plate_tilt_deg              (alternative)      deg        normal tilted from +z by this angle ...
 plate_tilt_azimuth_deg      0                  deg        ... towards the world direction at this
                                                           azimuth (0 = +x); excludes plate_normal
-timestep                    5e-4               s          MuJoCo physics step
+timestep                    2.5e-4             s          MuJoCo physics step
 control_period              1e-3               s          zero-order-hold period of u (k*timestep)
 inertia                     "shaped"           -          "shaped": m*x'' = u - fc with m = plant
                                                           mass; "natural": eq. 3, F = u + mu
@@ -50,7 +50,7 @@ class ArmConfig:
     robot: str = "panda"
     plate_position: tuple[float, float, float] | None = None
     plate_normal: tuple[float, float, float] = (0.0, 0.0, 1.0)
-    timestep: float = 5e-4
+    timestep: float = 2.5e-4
     control_period: float = 1e-3
     inertia: str = "shaped"
     tip_radius: float = 20.0

@@ -76,7 +76,7 @@ class Calibration:
     accel_term_kg: float
 
 
-def calibrate(robot: str, ke: float, be: float, timestep: float = 5e-4,
+def calibrate(robot: str, ke: float, be: float, timestep: float = 2.5e-4,
               duration: float | None = None, config: ArmConfig | None = None,
               force: float = 5.0) -> Calibration:
     """Press the tip into the plate along x1d(t) and fit f = ke*x1 + be*x2 by least squares.

@@ -1,0 +1,83 @@
+"""Run one scenario on both plants and measure their agreement along the normal.
+
+Both plants are driven by the same controller object at the arm's control period with the
+same seeded sensor, so the only difference is the plant: the reduced model
+``m*x1'' = u - fc`` flowing exactly under the held ``u``, or the MuJoCo arm under the OSC
+inner loop. The arm's contact is unilateral (MuJoCo cannot pull), so the reduced side uses
+the unilateral law too. Metrics (public JSON keys)::
+
+    max_dx_rel            max_k |x1_arm - x1_red| / (fd/ke)
+    force_err_rel         max_k |fc_arm - fc_red| / fd, outside +-window of every contact
+                          change and switch of either plant
+    switches, bounces     {"reduced": n, "arm": n}
+    switch_time_diff_max  max |t_switch_arm - t_switch_red| [s] (pairwise, equal counts)
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from .run import RunResult, run
+from .scenario import Scenario
+
+EVENT_WINDOW = 5e-3  #: s, half-width of the windows excluded from the force error
+
+
+def arm_scenario(sc: Scenario) -> Scenario:
+    """The scenario as the arm sees it: unilateral contact (MuJoCo's)."""
+    return sc.with_values(plant={"contact": "unilateral"})
+
+
+def compare(sc: Scenario, window: float = EVENT_WINDOW) -> dict[str, Any]:
+    """Run ``sc`` on the arm and on the reduced plant; return the agreement metrics."""
+    sc = arm_scenario(sc)
+    arm = run(sc, plant_kind="arm")
+    m = float(arm.extras.get("plant_mass", sc.plant.mass))
+    red_sc = sc if abs(m - sc.plant.mass) <= 1e-12 * m else sc.with_values(plant={"mass": m})
+    red = run(red_sc, plant_kind="reduced", period=arm.sample_time)
+    return agreement(red, arm, window)
+
+
+def agreement(red: RunResult, arm: RunResult, window: float = EVENT_WINDOW) -> dict[str, Any]:
+    """Metrics of two runs sampled on the same grid."""
+    sc = red.scenario
+    fd, ke = float(sc.controller.fd), sc.environment.ke
+    a, r = arm.solution.data, red.solution.data
+    n = min(len(a), len(r))
+    a, r = a[:n], r[:n]
+    if n and not np.allclose(a[:, 0], r[:, 0], rtol=0, atol=1e-9):
+        raise ValueError("the two runs are not on the same time grid")
+    t = a[:, 0]
+    dx = np.abs(a[:, 2] - r[:, 2])
+    events = [c.t for s in (arm, red) for c in s.solution.contacts]
+    events += [j.t for s in (arm, red) for j in s.solution.jumps]
+    keep = np.ones(n, dtype=bool)
+    for te in events:
+        keep &= np.abs(t - te) > window
+    df = np.abs(a[:, 4] - r[:, 4])
+    sa, sr = arm.summary(), red.summary()
+    ta, tr = sa["switch_times"], sr["switch_times"]
+    tdiff = max((abs(x - y) for x, y in zip(ta, tr, strict=False)), default=0.0)
+    return {
+        "scenario": sc.name,
+        "ke": ke,
+        "fd": fd,
+        "sample_time": arm.sample_time,
+        "samples": n,
+        "max_dx": float(dx.max()) if n else None,
+        "max_dx_rel": float(dx.max() / (fd / ke)) if n else None,
+        "force_err": float(df[keep].max()) if keep.any() else 0.0,
+        "force_err_rel": float(df[keep].max() / fd) if keep.any() else 0.0,
+        "event_window": window,
+        "switches": {"reduced": sr["switches"], "arm": sa["switches"]},
+        "bounces": {"reduced": sr["bounces"], "arm": sa["bounces"]},
+        "contacts": {"reduced": sr["contacts"], "arm": sa["contacts"]},
+        "switch_times": {"reduced": tr, "arm": ta},
+        "switch_time_diff_max": tdiff if len(ta) == len(tr) else None,
+        "impact_velocity": {"reduced": sr["impact_velocity"], "arm": sa["impact_velocity"]},
+        "termination": {"reduced": sr["termination"], "arm": sa["termination"]},
+        "plant_mass": red.scenario.plant.mass,
+        "arm": {k: v for k, v in arm.extras.items()},
+    }

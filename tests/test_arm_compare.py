@@ -1,0 +1,110 @@
+"""Issue 3 acceptance: the arm along the normal against the reduced model, same controller.
+
+`hyforce compare` semantics: both plants at the arm's control period, same sensor. Bounds:
+max |dx1| <= 1 % of fd/ke, force error <= 2 % of fd outside 5 ms of events, equal switch and
+bounce counts, switch times within 1 ms."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from hyforce_mj.cli import main
+from hyforce_mj.compare import compare
+from hyforce_mj.scenario import load
+
+ARM = Path(__file__).resolve().parents[1] / "scenarios/arm_nominal.toml"
+
+CASES = {
+    "nominal": {},
+    "ke5": {"environment": {"ke": 5.0}},
+    "ke25": {"environment": {"ke": 25.0}},
+    "ke50": {"environment": {"ke": 50.0}},
+    "tilt30": {"arm": {"plate_normal": [0.5, 0.0, 0.8660254037844386]}},
+    "ur5": {"arm": {"robot": "ur5", "plate_position": [450.0, 100.0, 250.0]}},
+}
+
+
+def _scenario(changes: dict) -> object:
+    sc = load(ARM)
+    ch = {k: dict(v) for k, v in changes.items()}
+    if "environment" in ch:  # gamma1 = 0.61 is the nominal pick; others use the design's
+        ch["controller"] = {"gamma1": None}
+    ch.setdefault("run", {})["duration"] = 3.0
+    raw = json.loads(json.dumps(sc.raw))
+    for sec, vals in ch.items():
+        for k, v in vals.items():
+            if v is None:
+                raw.get(sec, {}).pop(k, None)
+            else:
+                raw.setdefault(sec, {})[k] = v
+    from hyforce_mj.scenario import from_dict
+
+    return from_dict(raw, name=sc.name)
+
+
+@pytest.mark.parametrize("case", list(CASES))
+def test_arm_matches_reduced(case: str) -> None:
+    r = compare(_scenario(CASES[case]))
+    assert r["switches"]["arm"] == r["switches"]["reduced"] == 1
+    assert r["bounces"]["arm"] == r["bounces"]["reduced"] == 0
+    assert r["contacts"]["arm"] == r["contacts"]["reduced"] == 1
+    assert r["max_dx_rel"] <= 0.01, r["max_dx_rel"]
+    assert r["force_err_rel"] <= 0.02, r["force_err_rel"]
+    assert r["switch_time_diff_max"] <= 1e-3 + 1e-12
+    arm = r["arm"]
+    assert arm["saturated_steps"] == 0
+    assert arm["max_tangential_drift_mm"] < 1e-3 and arm["max_orientation_drift_rad"] < 1e-6
+
+
+def test_bouncing_case_bounces_on_both() -> None:
+    """Discontinuous law, ke = 50 N/mm, start 5 mm away: the reduced model bounces twice."""
+    sc = _scenario({"environment": {"ke": 50.0}, "controller": {"law": "discontinuous"},
+                    "initial": {"x1": -5.0}})
+    sc = sc.with_values(run={"duration": 4.5})
+    r = compare(sc)
+    assert r["bounces"]["reduced"] >= 1
+    assert r["bounces"]["arm"] == r["bounces"]["reduced"]
+    assert r["switches"]["arm"] == r["switches"]["reduced"]
+    assert r["switch_time_diff_max"] <= 1e-3 + 1e-12
+
+
+def test_compare_cli_json_keys(tmp_path: Path, capsys) -> None:
+    assert main(["compare", str(ARM), "--duration", "1.5", "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    for k in ("max_dx_rel", "force_err_rel", "switches", "bounces", "switch_time_diff_max"):
+        assert k in d
+    assert set(d["switches"]) == {"reduced", "arm"} and set(d["bounces"]) == {"reduced", "arm"}
+
+
+def test_arm_run_summary_has_arm_keys(tmp_path: Path, capsys) -> None:
+    assert main(["run", str(ARM), "--out", str(tmp_path / "a"), "--json"]) == 0
+    s = json.loads(capsys.readouterr().out)
+    for k in ("switches", "bounces", "contacts", "impact_velocity", "final_position",
+              "termination", "max_tangential_drift_mm", "max_orientation_drift_rad",
+              "peak_torque_ratio"):
+        assert k in s
+    assert s["plant"] == "arm" and s["switches"] == 1 and s["bounces"] == 0
+    assert s["final_position"] == pytest.approx(0.5, abs=5e-3)
+    assert len(s["peak_torque_ratio"]) == 7 and max(s["peak_torque_ratio"]) < 1.0
+
+
+def test_arm_run_is_bit_reproducible(tmp_path: Path) -> None:
+    sc = str(ARM)
+    for d in ("a", "b"):
+        assert main(["run", sc, "--out", str(tmp_path / d)]) == 0
+    assert (tmp_path / "a/trajectory.csv").read_bytes() == (tmp_path / "b/trajectory.csv").read_bytes()
+
+
+def test_calibrate_cli(capsys) -> None:
+    assert main(["calibrate", "--ke", "25", "--be", "0.3", "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    for k in ("ke_target", "ke_identified", "ke_error", "be_target", "be_identified",
+              "be_error", "timestep"):
+        assert k in d
+    assert abs(d["ke_error"]) < 0.01 and abs(d["be_error"]) < 0.01
+    assert d["timestep"] == 2.5e-4
+    assert main(["calibrate", "--ke", "25", "--be", "0.3", "--robot", "kuka"]) == 2
+    assert "valid: panda, ur5" in capsys.readouterr().err
