@@ -1,0 +1,211 @@
+"""Paper figures (matplotlib Agg, PNG, 130 dpi) and the docs gallery (``hyforce figures``).
+
+* Fig. 7: ``plots.phase_portrait`` of the nominal run (reused as is);
+* Fig. 8: phase portraits for ke = 5, 10, 25, 50 N/mm on one plot (each ke re-designed as in
+  sweep.py: kf, x1d, gamma1, gamma2 from the design rule), with each design's fc = gamma2 line
+  and force equilibrium (fd/ke, 0) in the trajectory's colour; axes not normalised (mm, mm/s);
+* Fig. 9: force noise sigma = 0.01, 0.5, 1, 2 N (sampled at 1 ms, seeded) with the
+  noise-free trajectory dashed (``plots.phase_portrait(dashed_first=True)``);
+* ``sweep_plot``: the no-bounce boundaries |x0| [mm] per law vs ke (log-log) from a table.csv.
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import csv
+import json
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from .errors import InputError  # noqa: E402
+from .output import design_view  # noqa: E402
+from .plots import phase_portrait, time_series  # noqa: E402
+from .results import read_trajectory  # noqa: E402
+from .run import RunResult, run  # noqa: E402
+from .scenario import Scenario, from_dict, load  # noqa: E402
+
+NOMINAL = Path(__file__).resolve().parents[1] / "scenarios" / "paper_nominal.toml"
+KES = (5.0, 10.0, 25.0, 50.0)  #: Fig. 8 stiffnesses [N/mm]
+SIGMAS = (0.01, 0.5, 1.0, 2.0)  #: Fig. 9 force-noise standard deviations [N]
+DPI = 130
+
+
+def redesign(sc: Scenario, ke: float) -> Scenario:
+    """``sc`` at stiffness ke [N/mm] with kf, x1d, gamma1, gamma2 re-designed (design = auto)."""
+    raw = copy.deepcopy(sc.raw)
+    for k in ("kf", "x1d", "gamma1", "gamma2", "gamma"):
+        raw.setdefault("controller", {}).pop(k, None)
+    raw["controller"]["design"] = "auto"
+    raw.setdefault("environment", {})["ke"] = float(ke)
+    return from_dict(raw, name=f"{sc.name}_ke{ke:g}", source_hash=sc.source_hash)
+
+
+def _impact(res: RunResult) -> tuple[float, float] | None:
+    s = res.summary()
+    return (0.0, float(s["impact_velocity"])) if s["impact_velocity"] is not None else None
+
+
+def fig7(sc: Scenario, path: str | Path) -> tuple[Path, RunResult]:
+    """Fig. 7: the scenario's phase portrait (level sets, gamma lines, equilibria, impact)."""
+    res = run(sc)
+    p = phase_portrait([(res.solution.data, sc.name)], design_view(sc), path,
+                       f"Fig. 7: {sc.name} (ke = {sc.environment.ke:g} N/mm)", _impact(res))
+    return p, res
+
+
+def fig8(sc: Scenario, path: str | Path, kes: tuple[float, ...] = KES) -> tuple[Path, dict[float, Any]]:
+    """Fig. 8: one trajectory per stiffness ke [N/mm]; returns the path and ke -> Line2D."""
+    fig, ax = plt.subplots(figsize=(7.5, 5.5), dpi=DPI)
+    lines: dict[float, Any] = {}
+    xs: list[np.ndarray] = []
+    for i, ke in enumerate(kes):
+        s = redesign(sc, ke)
+        d = run(s).solution.data
+        col = f"C{i}"
+        des = design_view(s)
+        (lines[ke],) = ax.plot(d[:, 2], d[:, 3], color=col, lw=1.4,
+                               label=f"ke = {ke:g} N/mm (v* = {des.get('v_max', np.nan):.3g} mm/s)")
+        ax.plot(des["x1F"], 0.0, "*", color=col, mec="k", ms=11)
+        xx = np.linspace(0.0, max(float(d[:, 2].max()), des["x1F"]) * 1.1, 50)
+        ax.plot(xx, (des["gamma2"] - ke * xx) / des["be"], color=col, ls="--", lw=0.9)
+        xs.append(d[:, 2:4])
+    allv = np.concatenate(xs)
+    ax.set_ylim(allv[:, 1].min() - 0.15 * np.ptp(allv[:, 1]), allv[:, 1].max() + 0.15 * np.ptp(allv[:, 1]))
+    ax.axvline(0.0, color="k", lw=0.8)
+    ax.plot([], [], "k*", ms=9, label=r"force equilibrium $(f_d/k_e, 0)$")
+    ax.plot([], [], "k--", lw=0.9, label=r"switching line $f_c = \gamma_2$")
+    ax.set_xlabel(r"$x_1$ penetration [mm]")
+    ax.set_ylabel(r"$x_2$ velocity [mm/s]")
+    ax.set_title(f"Fig. 8: stiffness ke = {', '.join(f'{k:g}' for k in kes)} N/mm, "
+                 f"fd = {float(sc.controller.fd):g} N")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="best")
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+    return Path(path), lines
+
+
+def noisy(sc: Scenario, sigma: float, sample_time: float = 1e-3, seed: int = 1) -> Scenario:
+    """``sc`` with Gaussian force-measurement noise sigma [N], sampled every sample_time [s]."""
+    return sc.with_values(noise={"force_std": float(sigma), "sample_time": sample_time, "seed": seed})
+
+
+def fig9(sc: Scenario, path: str | Path, sigmas: tuple[float, ...] = SIGMAS,
+         seed: int = 1) -> tuple[Path, list[RunResult]]:
+    """Fig. 9: noise-free (dashed) and noisy trajectories; returns the path and the runs."""
+    runs = [run(sc)] + [run(noisy(sc, s, seed=seed)) for s in sigmas]
+    labels = ["no noise"] + [rf"$\sigma$ = {s:g} N ({r.summary()['switches']} switches)"
+                             for s, r in zip(sigmas, runs[1:], strict=True)]
+    from cycler import cycler
+
+    colours = ["k", "tab:orange", "tab:purple", "tab:red", "tab:brown", "tab:cyan"]  # no green:
+    with plt.rc_context({"axes.prop_cycle": cycler(color=colours)}):  # V_F = r_max is green
+        p = phase_portrait([(r.solution.data, lab) for r, lab in zip(runs, labels, strict=True)],
+                           design_view(sc), path, f"Fig. 9: force-measurement noise ({sc.name})",
+                           dashed_first=True)
+    return p, runs
+
+
+def sweep_plot(table: str | Path, path: str | Path) -> Path:
+    """No-bounce boundaries |x0| [mm] per law vs ke [N/mm] (log-log) from sweep's table.csv
+    (columns ke, x1d, v_max, kf, x0_hybrid, x0_discontinuous, x0_threshold; others ignored)."""
+    need = ("ke", "x0_hybrid", "x0_discontinuous", "x0_threshold")
+    try:
+        with open(table, newline="") as fh:
+            rows = list(csv.DictReader(fh))
+    except FileNotFoundError:
+        raise InputError("--sweep", f"no such file: {table}") from None
+    missing = [c for c in need if not rows or c not in rows[0]]
+    if missing:
+        raise InputError("--sweep", f"{table} lacks columns {', '.join(missing)}")
+
+    def col(name: str) -> np.ndarray:
+        return np.array([float(r[name]) if r[name] not in ("", "nan", None) else np.nan for r in rows])
+
+    ke = col("ke")
+    order = np.argsort(ke)
+    fig, ax = plt.subplots(figsize=(7.0, 4.8), dpi=DPI)
+    for law, mk in (("hybrid", "o-"), ("discontinuous", "s-"), ("threshold", "^-")):
+        ax.plot(ke[order], np.abs(col(f"x0_{law}"))[order], mk, ms=5, label=f"{law} (simulated)")
+    try:
+        from .sweep import PAPER
+
+        pk = np.array(sorted(PAPER))
+        ax.plot(pk, [abs(PAPER[k][3]) for k in pk], "o", mfc="none", mec="k", label="hybrid (paper Table I)")
+        ax.plot(pk, [abs(PAPER[k][4]) for k in pk], "s", mfc="none", mec="0.5",
+                label="discontinuous (paper Table I)")
+    except ImportError:
+        pass
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel(r"environment stiffness $k_e$ [N/mm]")
+    ax.set_ylabel(r"farthest start without bounce $|x_1(0)|$ [mm]")
+    ax.set_title("No-bounce boundary vs stiffness (x2(0) = 0, q(0) = 0)")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+    return Path(path)
+
+
+def from_runs(folders: list[str | Path], path: str | Path, title: str = "") -> Path:
+    """One phase portrait of saved run folders (summary.json + trajectory.csv); the first
+    folder's design is drawn, one trajectory per folder (labelled by its folder name)."""
+    runs, des = [], None
+    for f in map(Path, folders):
+        sj, tc = f / "summary.json", f / "trajectory.csv"
+        if not (sj.is_file() and tc.is_file()):
+            raise InputError("--runs", f"{f} is not a result folder (summary.json, trajectory.csv)")
+        des = des or json.loads(sj.read_text()).get("design")
+        runs.append((read_trajectory(tc), f.name))
+    return phase_portrait(runs, des, path, title or "saved runs")
+
+
+def gallery(out: str | Path, scenario: str | Path = NOMINAL, sweep: str | Path | None = None) -> list[Path]:
+    """fig7.png, fig8.png, fig9.png, timeseries.png (and sweep.png) in ``out`` (reduced plant)."""
+    if not Path(scenario).is_file():
+        raise InputError("--scenario", f"no such file: {scenario}")
+    sc = load(scenario)
+    if sc.plant.kind != "reduced":
+        sc = sc.with_values(plant={"kind": "reduced"})
+    d = Path(out)
+    d.mkdir(parents=True, exist_ok=True)
+    p7, res = fig7(sc, d / "fig7.png")
+    paths = [p7, fig8(sc, d / "fig8.png")[0], fig9(sc, d / "fig9.png")[0],
+             time_series(res.solution.data, design_view(sc), d / "timeseries.png",
+                         f"{sc.name}: time series")]
+    if sweep is not None:
+        paths.append(sweep_plot(sweep, d / "sweep.png"))
+    return paths
+
+
+def add_parser(subparsers: Any) -> argparse.ArgumentParser:
+    """Register ``hyforce figures``."""
+    p = subparsers.add_parser("figures", help="regenerate the paper figures (Figs. 7-9) as PNGs")
+    p.add_argument("--out", required=True, help="output folder")
+    p.add_argument("--scenario", default=str(NOMINAL), help="scenario (default paper_nominal)")
+    p.add_argument("--sweep", default=None, help="sweep table.csv: also draw sweep.png")
+    p.add_argument("--runs", nargs="+", default=None,
+                   help="saved run folders: draw runs.png (one phase portrait) instead")
+    p.set_defaults(func=cmd_figures)
+    return p
+
+
+def cmd_figures(a: argparse.Namespace) -> int:
+    if a.runs:
+        Path(a.out).mkdir(parents=True, exist_ok=True)
+        paths = [from_runs(a.runs, Path(a.out) / "runs.png")]
+    else:
+        paths = gallery(a.out, a.scenario, a.sweep)
+    for p in paths:
+        print(p)
+    return 0
