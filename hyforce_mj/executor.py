@@ -17,6 +17,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import sys
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from multiprocessing import get_context
@@ -57,7 +58,7 @@ def run_tasks(fn: Callable[[T], R], tasks: Sequence[T], workers: int | None = No
             yield i, fn(t)
     else:
         with ProcessPoolExecutor(max_workers=min(n, len(tasks)),
-                                 mp_context=get_context("spawn")) as pool:
+                                 mp_context=get_context(_start_method())) as pool:
             pending = {pool.submit(fn, t): i for i, t in enumerate(tasks)}
             try:
                 while pending:
@@ -67,6 +68,13 @@ def run_tasks(fn: Callable[[T], R], tasks: Sequence[T], workers: int | None = No
             finally:
                 for f in pending:
                     f.cancel()
+
+
+def _start_method() -> str:
+    """"spawn" (safe with threads), or "fork" when __main__ cannot be re-imported (stdin, REPL)."""
+    main = sys.modules.get("__main__")
+    path = getattr(main, "__file__", None)
+    return "spawn" if path and Path(path).is_file() else "fork"
 
 
 def _dask(fn: Callable[[T], R], tasks: Sequence[T], n: int, scheduler: str

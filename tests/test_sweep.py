@@ -141,6 +141,16 @@ def test_dask_local_cluster_equals_local(sc, reference, tmp_path):
     assert (tmp_path / "table.csv").read_bytes() == (reference / "table.csv").read_bytes()
 
 
+def test_dask_scheduler_address_equals_local(sc, reference, tmp_path):
+    from distributed import LocalCluster
+
+    with LocalCluster(n_workers=2, threads_per_worker=1, dashboard_address=None,
+                      silence_logs=40) as cluster:
+        sweep(sc, SweepParams(ke=KE_SMALL), tmp_path, scheduler=cluster.scheduler_address,
+              progress=False)
+    assert (tmp_path / "table.csv").read_bytes() == (reference / "table.csv").read_bytes()
+
+
 def test_different_command_in_same_dir_is_refused(sc, reference):
     before = (reference / "journal.jsonl").read_bytes()
     with pytest.raises(InputError) as e:
