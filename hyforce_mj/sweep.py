@@ -308,6 +308,16 @@ def add_common(p: argparse.ArgumentParser) -> None:
 
 
 def cmd_sweep(a: argparse.Namespace) -> int:
+    if a.noise is not None:  # ``hyforce sweep SCENARIO --noise ...`` = ``hyforce montecarlo``
+        from .montecarlo import cmd_montecarlo
+
+        if a.runs is None:
+            raise InputError("--runs", "required with --noise")
+        a.sigma, a.laws = a.noise, a.laws_given or ("hybrid", "threshold")
+        return cmd_montecarlo(a)
+    if a.ke is None:
+        raise InputError("--ke", "required (or --noise for the Monte Carlo)")
+    a.laws = a.laws_given or LAWS3
     sc = load(a.scenario)
     for name in ("tol", "rtol"):
         if not (math.isfinite(getattr(a, name)) and getattr(a, name) >= 0):
@@ -330,12 +340,17 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     p = subparsers.add_parser("sweep", help="stiffness sweep: Table I (design + no-bounce "
                                             "start boundaries per law)")
     add_common(p)
-    p.add_argument("--ke", type=floats("ke", positive=True), required=True,
+    p.add_argument("--ke", type=floats("ke", positive=True), default=None,
                    help="comma list of stiffnesses [N/mm], e.g. 1,5,10,20,50,100,200,500")
-    p.add_argument("--laws", type=laws_arg, default=LAWS3, help="comma list of laws")
+    p.add_argument("--laws", type=laws_arg, default=None, dest="laws_given",
+                   help="comma list of laws (default all three; hybrid,threshold with --noise)")
+    p.add_argument("--noise", type=floats("noise"), default=None,
+                   help="force noise stds [N]: run the Monte Carlo instead (see montecarlo)")
+    p.add_argument("--runs", type=int, default=None, help="with --noise: runs per (law, sigma)")
+    p.add_argument("--seed", type=int, default=None, help="with --noise: base seed")
     p.add_argument("--tol", type=float, default=1e-3, help="bisection tolerance [mm]")
     p.add_argument("--rtol", type=float, default=1e-4, help="relative bisection tolerance")
-    p.set_defaults(func=cmd_sweep)
+    p.set_defaults(func=cmd_sweep, laws=LAWS3)
     return p
 
 

@@ -176,6 +176,8 @@ def test_cli_parser():
     add_parser(top.add_subparsers(dest="verb", parser_class=P))
     a = top.parse_args(["sweep", "x.toml", "--ke", "1,5", "--out", "d", "--workers", "2"])
     assert a.ke == (1.0, 5.0) and a.laws == LAWS3 and a.tol == 1e-3 and callable(a.func)
+    a = top.parse_args(["sweep", "x.toml", "--noise", "0.5,1", "--runs", "3", "--out", "d"])
+    assert a.noise == (0.5, 1.0) and a.runs == 3 and a.ke is None
     for bad in (["--ke", "1,-5"], ["--ke", "a"], ["--ke", "1", "--laws", "pid"]):
         with pytest.raises(InputError):
             top.parse_args(["sweep", "x.toml", "--out", "d", *bad])
