@@ -1,0 +1,119 @@
+"""Every shipped scenario runs, and its headline result holds (issue 4, item 1)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from hyforce_mj.run import run
+from hyforce_mj.scenario import load
+
+DIR = Path(__file__).resolve().parents[1] / "scenarios"
+ALL = sorted(p.stem for p in DIR.glob("*.toml"))
+
+
+@pytest.fixture(scope="module")
+def results() -> dict[str, dict]:
+    out = {}
+    for name in ALL:
+        sc = load(DIR / f"{name}.toml")
+        if sc.plant.kind == "arm":  # the transients are over by 2.5 s
+            sc = sc.with_values(run={"duration": min(sc.run.duration, 2.5)})
+        out[name] = run(sc).summary() | {"_sc": sc}
+    return out
+
+
+def test_every_scenario_is_covered() -> None:
+    assert set(ALL) == set(HEADLINES), set(ALL) ^ set(HEADLINES)
+
+
+def _converges(s: dict, tol: float) -> None:
+    sc = s["_sc"]
+    assert s["final_position"] == pytest.approx(sc.controller.fd / sc.environment.ke, abs=tol)
+
+
+def _nominal(s: dict) -> None:
+    assert (s["switches"], s["bounces"], s["contacts"]) == (1, 0, 1)
+    assert round(s["impact_velocity"], 2) == 2.55
+    _converges(s, 1e-6)
+
+
+def _clean_contact(tol: float):
+    def check(s: dict) -> None:
+        assert (s["switches"], s["bounces"], s["contacts"]) == (1, 0, 1)
+        _converges(s, tol)
+    return check
+
+
+def _noisy(max_switches: int):
+    def check(s: dict) -> None:
+        assert s["bounces"] == 0 and s["contacts"] == 1
+        assert 1 <= s["switches"] <= max_switches
+        _converges(s, 0.05)
+    return check
+
+
+def _bounces(s: dict) -> None:
+    assert s["bounces"] >= 1 and s["contacts"] == s["bounces"] + 1
+
+
+def _arm(tol: float, noisy: bool = False):
+    def check(s: dict) -> None:
+        assert s["bounces"] == 0 and s["contacts"] == 1
+        assert s["switches"] == 1 or noisy
+        _converges(s, tol)
+        assert s["saturated_steps"] == 0 and max(s["peak_torque_ratio"]) < 1.0
+        assert s["max_tangential_drift_mm"] < 1e-3
+    return check
+
+
+def _arm_natural(s: dict) -> None:
+    _arm(0.05)(s)  # at its own mass the loop settles more slowly: 0.52 mm at 2.5 s
+    assert s["plant_mass"] == pytest.approx(s["natural_mass_kg"] * 1e-3, rel=1e-12)
+    assert 3.0 < s["natural_mass_kg"] < 6.0  # the Panda's apparent mass at the tip
+
+
+def _very_stiff(s: dict) -> None:
+    """ke = 500: kf = 0.8, the force loop's poles are -0.12 +- 20i 1/s: slow, no bounce."""
+    assert (s["switches"], s["bounces"], s["contacts"]) == (1, 0, 1)
+    assert 0.0 < s["final_position"] < 2 * 5.0 / 500
+
+
+HEADLINES = {
+    "paper_nominal": _nominal,
+    "fig8_ke5": _clean_contact(1e-6),
+    "fig8_ke10": _clean_contact(1e-6),
+    "fig8_ke25": _clean_contact(1e-6),
+    "fig8_ke50": _clean_contact(1e-4),
+    "fig9_sigma0p01": _noisy(1),
+    "fig9_sigma0p5": _noisy(10),
+    "fig9_sigma1p0": _noisy(60),
+    "fig9_sigma2p0": _noisy(1000),
+    "discontinuous_bounce": _bounces,
+    "arm_nominal": _arm(5e-3),
+    "arm_soft": _arm(5e-3),
+    "arm_stiff": _arm(2e-3),
+    "arm_very_stiff": _very_stiff,
+    "arm_tilted": _arm(5e-3),
+    "arm_ur5": _arm(5e-3),
+    "arm_noisy": _arm(0.05, noisy=True),
+    "arm_natural_mass": _arm_natural,
+}
+
+
+@pytest.mark.parametrize("name", ALL)
+def test_headline(results: dict, name: str) -> None:
+    HEADLINES[name](results[name])
+
+
+def test_noise_raises_switching_monotonically(results: dict) -> None:
+    sw = [results[f"fig9_sigma{s}"]["switches"] for s in ("0p01", "0p5", "1p0", "2p0")]
+    assert sw == sorted(sw) and sw[-1] > 10 * sw[0]
+
+
+def test_arm_variants_agree_with_nominal(results: dict) -> None:
+    """Same scenario on a tilted plate and on the UR5: same switch time within 1 ms."""
+    t0 = results["arm_nominal"]["switch_times"][0]
+    for name in ("arm_tilted", "arm_ur5"):
+        assert abs(results[name]["switch_times"][0] - t0) <= 1e-3
