@@ -250,6 +250,8 @@ class Overlay:
         self.note = ""
         self.hist: list[tuple[float, float]] = []
         self.plate_id = -1
+        self._static: tuple[Any, tuple[int, int, int, int], str] | None = None
+        self._px0, self._px1 = 0, 1
 
     def badge_box(self) -> tuple[int, int, int, int]:
         """Mode badge (x0, y0, x1, y1) [px]."""
@@ -277,6 +279,10 @@ class Overlay:
 
         self.hist.append((t, fm))
         im = Image.fromarray(img)
+        if self._static is None or self._static[2] != self.note:
+            self._static = self._static_layer()
+        layer, box, _ = self._static
+        im.paste(layer, box[:2], layer)
         dr = ImageDraw.Draw(im)
         x0, y0, x1, y1 = self.badge_box()
         dr.rectangle((x0, y0, x1, y1), fill=MODE_RGB[int(q)])
@@ -284,34 +290,46 @@ class Overlay:
                 fill=(255, 255, 255), anchor="lm")
         dr.text((self.w - x0, y0), f"t = {t:6.3f} s", font=self.font, fill=(255, 255, 255),
                 anchor="ra", stroke_width=2, stroke_fill=(0, 0, 0))
+        cx0, cy0, _, _ = self.chart_box()
+        pts = [(self._px0 + (self._px1 - self._px0) * min(tt / self.duration, 1.0), self._y(f))
+               for tt, f in self.hist]
+        if len(pts) > 1:
+            dr.line(pts, fill=(255, 210, 60), width=2)
+        dr.text((cx0 + 4, cy0 + 2), f"measured force fm = {fm:6.2f} N", font=self.small,
+                fill=(255, 210, 60))
+        return np.asarray(im)
+
+    def _y(self, f: float) -> float:
+        _, cy0, _, cy1 = self.chart_box()
+        top = cy0 + self.fs + 4
+        return cy1 - 4 - (cy1 - 4 - top) * min(max(f / self.fmax, -0.05), 1.05)
+
+    def _static_layer(self) -> tuple[Any, tuple[int, int, int, int], str]:
+        """Title, note and chart frame drawn once (RGBA, cropped to its bounding box)."""
+        from PIL import Image, ImageDraw
+
+        layer = Image.new("RGBA", (self.w, self.h), (0, 0, 0, 0))
+        dr = ImageDraw.Draw(layer)
+        x0, _, _, y1 = self.badge_box()
         dr.text((x0, y1 + 4), self.title, font=self.small, fill=(255, 255, 255), stroke_width=1,
                 stroke_fill=(0, 0, 0))
         if self.note:
             dr.text((x0, y1 + 6 + self.fs), self.note, font=self.small, fill=(255, 255, 160),
                     stroke_width=1, stroke_fill=(0, 0, 0))
-        self._chart(dr, fm)
-        return np.asarray(im)
+        self._chart(dr)
+        box = layer.getbbox() or (0, 0, 1, 1)
+        return layer.crop(box), box, self.note
 
-    def _chart(self, dr: Any, fm: float) -> None:
+    def _chart(self, dr: Any) -> None:
         cx0, cy0, cx1, cy1 = self.chart_box()
-        dr.rectangle((cx0, cy0, cx1, cy1), fill=(20, 22, 28), outline=(160, 160, 160))
-        top = cy0 + self.fs + 4
-        px0, px1 = cx0 + 4, cx1 - int(2.2 * self.fs)
-
-        def y(f: float) -> float:
-            return cy1 - 4 - (cy1 - 4 - top) * min(max(f / self.fmax, -0.05), 1.05)
-
+        dr.rectangle((cx0, cy0, cx1, cy1), fill=(20, 22, 28, 255), outline=(160, 160, 160, 255))
+        self._px0, self._px1 = cx0 + 4, cx1 - int(2.2 * self.fs)
         for f, col, name in ((self.fd, (60, 200, 60), "fd"), (self.g2, (230, 230, 230), "γ2"),
                              (self.g1, (150, 150, 150), "γ1")):
-            yy = y(f)
-            for xa in range(px0, px1, 8):  # dashed
-                dr.line((xa, yy, min(xa + 4, px1), yy), fill=col, width=1)
-            dr.text((px1 + 3, yy), name, font=self.small, fill=col, anchor="lm")
-        pts = [(px0 + (px1 - px0) * min(tt / self.duration, 1.0), y(f)) for tt, f in self.hist]
-        if len(pts) > 1:
-            dr.line(pts, fill=(255, 210, 60), width=2)
-        dr.text((cx0 + 4, cy0 + 2), f"measured force fm = {fm:6.2f} N", font=self.small,
-                fill=(255, 210, 60))
+            yy = self._y(f)
+            for xa in range(self._px0, self._px1, 8):  # dashed
+                dr.line((xa, yy, min(xa + 4, self._px1), yy), fill=col, width=1)
+            dr.text((self._px1 + 3, yy), name, font=self.small, fill=col, anchor="lm")
 
 
 class FrameSink:
