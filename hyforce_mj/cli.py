@@ -215,12 +215,11 @@ def build_parser() -> argparse.ArgumentParser:
     pl.add_argument("result_dir")
     pl.set_defaults(func=cmd_plot)
 
-    for extra in _EXTRA_VERBS:
-        extra(sub)
+    from . import figures, montecarlo, sweep, video
+
+    for mod in (sweep, montecarlo, video, figures):
+        mod.add_parser(sub)
     return p
-
-
-_EXTRA_VERBS: list[Callable[[Any], None]] = []
 
 
 def main(argv: Sequence[str] | None = None) -> int:
