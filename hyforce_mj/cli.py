@@ -162,7 +162,11 @@ def cmd_calibrate(a: argparse.Namespace) -> int:
 
 
 # ----------------------------------------------------------------------------- parser
-def build_parser() -> argparse.ArgumentParser:
+_EXTRA = ("sweep", "montecarlo", "video", "figures")  #: verbs whose modules add their parser
+
+
+def build_parser(verb: str | None = None) -> argparse.ArgumentParser:
+    """The whole parser; with ``verb`` given, only that extra verb's module is imported."""
     p = _Parser(prog="hyforce", description="hybrid contact detection and force regulation "
                                             "testbed (units: N, mm, s)")
     p.add_argument("--debug", action="store_true", help="show tracebacks")
@@ -215,10 +219,13 @@ def build_parser() -> argparse.ArgumentParser:
     pl.add_argument("result_dir")
     pl.set_defaults(func=cmd_plot)
 
-    from . import figures, montecarlo, sweep, video
+    import importlib
 
-    for mod in (sweep, montecarlo, video, figures):
-        mod.add_parser(sub)
+    for name in _EXTRA if verb not in _EXTRA else (verb,):
+        if verb is None or verb in _EXTRA:
+            importlib.import_module(f"hyforce_mj.{name}").add_parser(sub)
+        else:  # a core verb: keep start-up light, but list the extra verbs in the help
+            sub.add_parser(name, help=f"(see hyforce {name} --help)")
     return p
 
 
@@ -226,7 +233,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     debug = "--debug" in argv
     try:
-        args = build_parser().parse_args(argv)
+        verb = next((a for a in argv if not a.startswith("-")), None)
+        args = build_parser(verb).parse_args(argv)
         return int(args.func(args))
     except InputError as e:
         if debug:

@@ -26,8 +26,8 @@ EVENT_WINDOW = 5e-3  #: s, half-width of the windows excluded from the force err
 
 
 def arm_scenario(sc: Scenario) -> Scenario:
-    """The scenario as the arm sees it: unilateral contact (MuJoCo's)."""
-    return sc.with_values(plant={"contact": "unilateral"})
+    """The scenario as the arm sees it: plant.kind = "arm" (unilateral, MuJoCo's contact)."""
+    return sc if sc.plant.kind == "arm" else sc.with_values(plant={"kind": "arm"})
 
 
 def compare(sc: Scenario, window: float = EVENT_WINDOW) -> dict[str, Any]:

@@ -165,6 +165,8 @@ def run(sc: Scenario, plant_kind: str | None = None, period: float | None = None
             sol.termination = "diverged"
             sol.message = f"penetration passed {limit:.6g} mm"
         return RunResult(sc, sol, kind, 0.0)
+    if kind == "arm" and sc.plant.kind != "arm":
+        sc = sc.with_values(plant={"kind": "arm"})  # default [arm] section, re-validated
     plant, p = make_plant(sc, kind)
     p = period or p
     if abs(plant.mass - sc.plant.mass) > 1e-12 * sc.plant.mass:

@@ -3,7 +3,8 @@
 ::
 
     [plant]        kind = "reduced" | "arm";  mass [N*s^2/mm] = 1;
-                   contact = "bilateral" | "unilateral" (default bilateral; unilateral on the arm)
+                   contact = "bilateral" | "unilateral" (default bilateral; always unilateral
+                   on the arm, whose MuJoCo contact cannot pull)
     [environment]  ke [N/mm] (> 0);  be [N*s/mm] (> 0)
     [controller]   law = "hybrid" | "discontinuous" | "threshold";  design = "auto" | "manual"
                    kp [1/s^2] = 2;  kd [1/s] = 0.5 (per unit mass);  kf [-];  fd [N];  x1d [mm]
@@ -224,11 +225,9 @@ def from_dict(raw: dict[str, Any], name: str = "scenario", source_hash: str = ""
         parts[sec], keys[sec] = _section(raw, sec, cls)
     plant, ctrl, noise = parts["plant"], parts["controller"], parts["noise"]
     if plant.kind == "arm":
-        if "contact" not in keys["plant"]:
-            plant = replace(plant, contact="unilateral")
-        elif plant.contact != "unilateral":
-            raise ScenarioError("plant.contact", "must be 'unilateral' on the arm (MuJoCo's "
-                                                 "contact cannot pull)")
+        # MuJoCo's contact cannot pull: on the arm the law is unilateral whatever the file
+        # says, so that a reduced scenario runs unchanged by switching plant.kind
+        plant = replace(plant, contact="unilateral")
     if noise.noisy and noise.sample_time <= 0 and plant.kind == "reduced":
         raise ScenarioError("noise.sample_time",
                             "must be > 0 when a noise standard deviation is > 0")

@@ -16,7 +16,7 @@ from hyforce_mj.units import mass_from_si
 def test_defaults_and_tilt() -> None:
     c = arm_config_from_dict({})
     assert c == ArmConfig()
-    assert c.substeps == 2 and c.plate_point == (450.0, 0.0, 300.0)
+    assert c.substeps == 4 and c.plate_point == (450.0, 0.0, 300.0)  # 1 ms / 0.25 ms
     c = arm_config_from_dict({"plate_tilt_deg": 30, "plate_tilt_azimuth_deg": 90})
     assert np.allclose(c.plate_normal, (0.0, 0.5, math.sqrt(3) / 2))
     c = arm_config_from_dict({"plate_normal": [0, 0, 2], "robot": "ur5"})
