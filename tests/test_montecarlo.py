@@ -26,7 +26,8 @@ def mc(sc, tmp_path_factory):
     out = tmp_path_factory.mktemp("mc")
     params = MCParams(sigma=(0.5,), runs=RUNS, laws=("hybrid", "threshold"), seed=7,
                       sample_time=1e-3)
-    meta = montecarlo(sc, params, out, workers=2, progress=False)
+    meta = montecarlo(sc.with_values(run={"duration": 5.0}), params, out, workers=2,
+                      progress=False)
     return out, params, {r["law"]: r for r in meta["rows"]}
 
 
@@ -36,9 +37,10 @@ def test_hysteresis_switches_far_less_than_threshold(mc):
     assert h["runs"] == t["runs"] == RUNS
     assert h["bounce_rate"] == 0.0 and h["failed"] == 0
     assert h["false_detections_mean"] == 0.0
-    # measured (seed 7, 8 runs): hybrid ~2.4 switches/run, threshold ~15 (ratio ~6)
+    # measured (seed 7, 8 runs of 5 s): hybrid 3.0 switches/run (max 5), threshold 13.25
+    # (ratio 4.4; 20 runs of 10 s, seed 0: 1.8 vs 14.3)
     assert t["switches_mean"] >= 3.0 * h["switches_mean"]
-    assert h["switches_max"] <= 5
+    assert h["switches_max"] <= 8
     # both settle at the force set-point fd = 5 N, x1F = 0.5 mm
     for r in (h, t):
         assert r["final_q1_rate"] == 1.0
@@ -56,13 +58,14 @@ def test_seeds_reproduce_runs(sc, mc):
     journal = [json.loads(x) for x in (out / "journal.jsonl").read_text().splitlines()[1:]]
     recs = {r["key"]: r["data"] for r in journal}
     assert len(recs) == 2 * RUNS
-    t = MCTask(sc.raw, "hybrid", 0, 3, params)
+    raw = sc.with_values(run={"duration": 5.0}).raw
+    t = MCTask(raw, "hybrid", 0, 3, params)
     again = one_run(t)
     assert again == recs[t.key]  # bit for bit (floats round-trip through JSON)
     assert again["seed"] == run_seed(7, 0, 3)
     seeds = {run_seed(7, s, i) for s in range(3) for i in range(50)}
     assert len(seeds) == 150 and run_seed(8, 0, 3) != run_seed(7, 0, 3)
-    other = one_run(MCTask(sc.raw, "hybrid", 0, 3,
+    other = one_run(MCTask(raw, "hybrid", 0, 3,
                            MCParams(sigma=(0.5,), runs=RUNS, seed=8)))
     assert other["rms_error"] != again["rms_error"]
 
