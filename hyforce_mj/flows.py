@@ -80,9 +80,51 @@ class Flow:
         y2 = -self.a0 * x1 * phi + x2 * dphi + self.b0 * phi
         return y1, y2
 
+    def basis1(self, t: float) -> tuple[float, float, float]:
+        """Scalar :meth:`basis` in ``math`` (the root finders' hot path; same formulas)."""
+        a0, a1 = self.a0, self.a1
+        sig = -0.5 * a1
+        d = sig * sig - a0
+        try:
+            if d > 0.0:
+                s = math.sqrt(d)
+                st = s * t
+                if st > 20.0:
+                    lp, lm = sig + s, sig - s
+                    ep, em = math.exp(lp * t), math.exp(lm * t)
+                    phi = (ep - em) / (2 * s)
+                    dphi = (lp * ep - lm * em) / (2 * s)
+                else:
+                    e = math.exp(sig * t)
+                    shc = math.sinh(st) / s
+                    phi = e * shc
+                    dphi = e * (math.cosh(st) + sig * shc)
+            elif d < 0.0:
+                w = math.sqrt(-d)
+                e = math.exp(sig * t)
+                shc = math.sin(w * t) / w
+                phi = e * shc
+                dphi = e * (math.cos(w * t) + sig * shc)
+            else:
+                e = math.exp(sig * t)
+                phi = e * t
+                dphi = e * (1.0 + sig * t)
+        except OverflowError:
+            return math.inf, math.inf, math.inf
+        if a0 != 0.0:
+            iphi = (1.0 - dphi - a1 * phi) / a0
+        elif a1 != 0.0:
+            iphi = (t - phi) / a1
+        else:
+            iphi = 0.5 * t * t
+        return phi, dphi, iphi
+
     def at(self, x1: float, x2: float, t: float) -> tuple[float, float]:
-        y1, y2 = self.state(x1, x2, np.array([t]))
-        return float(y1[0]), float(y2[0])
+        """``(x1(t), x2(t))`` at one time ``t`` >= 0 (scalar path of :meth:`state`)."""
+        phi, dphi, iphi = self.basis1(t)
+        y1 = x1 * (dphi + self.a1 * phi) + x2 * phi + self.b0 * iphi
+        y2 = -self.a0 * x1 * phi + x2 * dphi + self.b0 * phi
+        return y1, y2
 
     def accel(self, x1: float | np.ndarray, x2: float | np.ndarray) -> float | np.ndarray:
         return -self.a0 * x1 - self.a1 * x2 + self.b0

@@ -26,10 +26,21 @@ consistent null-space projector; the task-space form ``F = Lambda a + mu + p`` i
   *true* mass (~3 kg) and distort the 1000 kg plant beyond recognition.
 * ``natural`` (eq. 3 literally): ``F = Lambda (a_hold - J'v) + e3 u + mu``; then
   ``x1'' = (J M^-1 J^T)_33 (u - f)``: the apparent mass is ``1/(J M^-1 J^T)_33`` (pose dependent).
+
+Implementation (per physics step, no allocation beyond what Pinocchio returns): one
+``forwardKinematics(q, v, 0)`` + ``computeJointJacobians`` (no second FK pass), the frame
+Jacobian, classical drift and placement, ``computeMinverse`` and one ``rnea(q, v, y)``
+giving ``h + M y`` for the posture ``y = kq (q_0 - q) - dq v`` (no ``crba``); the null-space
+term uses ``J M^-1 M y = J y``. Small dense algebra goes through MuJoCo's ``mju_*`` routines
+(6x6 Cholesky ``mju_cholFactor``/``mju_cholSolve`` instead of an LU solve) on preallocated
+arrays. Equal to the textbook form to rounding (see ``benchmarks/README.md``).
 """
 
 from __future__ import annotations
 
+import math
+
+import mujoco
 import numpy as np
 import pinocchio as pin
 
@@ -40,7 +51,12 @@ _LWA = pin.LOCAL_WORLD_ALIGNED
 
 
 class OSC:
-    """Task-space controller; call :meth:`prepare` after ``mj_step1``, then :meth:`torque`."""
+    """Task-space controller; call :meth:`prepare` after ``mj_step1``, then :meth:`torque`.
+
+    Per state the torque is affine in the command and the contact force,
+    ``tau = base + tau_u u - s f`` (shaped: ``s = tau_u + J_c^T``; natural: ``s = 0``), and
+    the contact force MuJoCo will apply is ``f = max(0, (a_ref - g_0 - g_u u) / denom)``.
+    """
 
     def __init__(self, world: World, config: ArmConfig, mass_kg: float) -> None:
         self.w = world
@@ -50,105 +66,157 @@ class OSC:
         self.kq, self.dq = config.posture_stiffness, config.posture_damping
         self.redundant = world.nv > 6
         n = world.nv
+        self._pm, self._pd, self._fid = world.pin_model, world.pin_data, world.tip_frame
+        d = world.mj_data
+        self._qpos, self._qvel = d.qpos, d.qvel  # persistent views into MjData
         self.e3 = -world.plate_normal.copy()
         self.e6 = np.concatenate([self.e3, np.zeros(3)])
+        self._e6m = self.e6 / mass_kg
         self.p_t = np.eye(3) - np.outer(self.e3, self.e3)
+        p6 = np.zeros((6, 6))
+        p6[:3, :3] = self.p_t
+        p6[3:, 3:] = np.eye(3)
+        #: a_hold = G @ [p - p_ref, log3(R R_ref^T), J v]
+        self._gain = np.ascontiguousarray(np.hstack([-self.kh * p6, -self.dh * p6]))
         self.q = np.zeros(n)
         self.v = np.zeros(n)
-        self.h = np.zeros(n)
+        self._zero = np.zeros(n)
+        self.y = np.zeros(n)  #: posture acceleration kq (q_0 - q) - dq v (0 without redundancy)
         self.jac = np.zeros((6, n))
         self.minv = np.zeros((n, n))
-        self.rhs = np.zeros((6, 3))
-        self.a_des = np.zeros(6)
+        self.jdv = np.zeros(6)
+        self._z = np.zeros(12)  # [e_p, e_r, twist]
+        self.twist = self._z[6:]
+        self.pdot = self._z[6:9]
+        self._ep, self._er = self._z[:3], self._z[3:6]
+        self._rerr = np.zeros((3, 3))
+        self._c0 = np.zeros(6)
+        self._jy = np.zeros(6)
+        self._jm = np.zeros((6, n))
+        self._lam = np.zeros((6, 6))  # J M^-1 J^T, then its Cholesky factor
+        self._x0 = np.zeros(6)
+        self._x1 = np.zeros(6)
+        self._b = np.zeros(6)
+        self._mjc = np.zeros(n)
         self.jc = np.zeros(n)
         self.contact = False
         self.c_row = 0
         self.aref = 0.0
         self.r_c = 0.0
-        self.tau_0 = np.zeros(n)
+        self.base = np.zeros(n)  #: tau at u = f = 0
         self.tau_u = np.zeros(n)
-        self.tau_b = np.zeros(n)
+        self.tau_s = np.zeros(n)
+        self._tau = np.zeros(n)
         self.g_0 = self.g_u = self.denom = 0.0
         self.fresh = False
         self.p = np.zeros(3)
-        self.pdot = np.zeros(3)
+        self.rot = np.eye(3)
         self.q_post = np.zeros(n)
         self.p_ref = np.zeros(3)
         self.r_ref = np.eye(3)
         self.other_constraints = False
+        #: largest |p_t (p - p_ref)| [m] and |log3(R R_ref^T)| [rad] over the computed states
+        self.drift_t = 0.0
+        self.drift_r = 0.0
+        self._drift_on = False
+
+    @property
+    def tau_0(self) -> np.ndarray:
+        """Torque at u = 0 without the contact term (compatibility view of :attr:`base`)."""
+        return self.base
 
     def set_reference(self) -> None:
         """Hold the current tip pose and posture (call after :meth:`prepare`)."""
         self.p_ref = self.p.copy()
-        self.r_ref = self.w.pin_data.oMf[self.w.tip_frame].rotation.copy()
+        self.r_ref = np.ascontiguousarray(self.rot)
         self.q_post = self.q.copy()
+        self._drift_on = True
+        self.fresh = False
 
     def prepare(self) -> None:
         """Pinocchio terms at MuJoCo's current (q, v) and the contact row (after mj_step1)."""
-        w, pm, pd, d = self.w, self.w.pin_model, self.w.pin_data, self.w.mj_data
-        self.q[:] = d.qpos
-        self.v[:] = d.qvel
+        pm, pd, fid, d = self._pm, self._pd, self._fid, self.w.mj_data
         q, v = self.q, self.v
-        pin.computeJointJacobians(pm, pd, q)
-        pin.forwardKinematics(pm, pd, q, v, np.zeros_like(v))
-        pin.updateFramePlacement(pm, pd, w.tip_frame)
-        self.jac[:] = pin.getFrameJacobian(pm, pd, w.tip_frame, _LWA)
-        self.jdv = pin.getFrameClassicalAcceleration(pm, pd, w.tip_frame, _LWA).vector
-        self.h[:] = pin.nonLinearEffects(pm, pd, q, v)
-        self.minv[:] = pin.computeMinverse(pm, pd, q)
-        if self.redundant:
-            pin.crba(pm, pd, q)
-        self.p[:] = pd.oMf[w.tip_frame].translation
-        self.twist = self.jac @ v
-        self.pdot[:] = self.twist[:3]
+        np.copyto(q, self._qpos)
+        np.copyto(v, self._qvel)
+        pin.forwardKinematics(pm, pd, q, v, self._zero)
+        pin.computeJointJacobians(pm, pd)  # uses the placements just computed
+        self.jac = jac = pin.getFrameJacobian(pm, pd, fid, _LWA)
+        self.jdv = pin.getFrameClassicalAcceleration(pm, pd, fid, _LWA).vector
+        omf = pin.updateFramePlacement(pm, pd, fid)
+        self.p = omf.translation
+        self.rot = omf.rotation
+        self.minv = pin.computeMinverse(pm, pd, q)
+        mujoco.mju_mulMatVec(self.twist, jac, v)
         self.fresh = False
         nefc = d.nefc
         self.contact = d.ncon > 0 and nefc > 0  # one tip/plate contact, condim 1: one row
         self.other_constraints = nefc > (1 if self.contact else 0)  # e.g. joint limits
         if self.contact:
             nv = self.jc.shape[0]
-            i = self.c_row = int(d.contact.efc_address[0])
-            self.jc[:] = d.efc_J[i * nv:(i + 1) * nv]  # dense, row-major
+            # contacts are MuJoCo's last constraint rows: the single condim-1 row is nefc - 1
+            i = self.c_row = int(d.contact.efc_address[0]) if self.other_constraints else nefc - 1
+            np.copyto(self.jc, d.efc_J[i * nv:(i + 1) * nv])  # dense, row-major
             self.aref = float(d.efc_aref[i])
             self.r_c = float(d.efc_R[i])
 
-    def _hold_accel(self) -> np.ndarray:
-        """PD accelerations of the five held directions (normal component zero)."""
-        a = self.a_des
-        a[:3] = self.p_t @ (-self.kh * (self.p - self.p_ref) - self.dh * self.pdot)
-        rot = self.w.pin_data.oMf[self.w.tip_frame].rotation
-        a[3:] = -self.kh * pin.log3(rot @ self.r_ref.T) - self.dh * self.twist[3:]
-        return a
-
     def _compute(self) -> None:
-        """u-independent parts: tau = tau_0 + tau_u u + tau_b f, a0 = g_0 + g_u u + g_b f."""
-        jac, minv = self.jac, self.minv
-        a = self._hold_accel()
-        rhs = self.rhs
-        rhs[:, 0] = a - self.jdv
-        rhs[:, 1] = self.e6
+        """u-independent parts: base, tau_u, tau_s and g_0, g_u, denom (see the class doc)."""
+        pm, pd = self._pm, self._pd
+        jac, minv, y = self.jac, self.minv, self.y
+        q, v = self.q, self.v
         if self.redundant:
-            mq = self.w.pin_data.M @ (self.kq * (self.q_post - self.q) - self.dq * self.v)
-            rhs[:, 2] = jac @ (minv @ mq)
+            mujoco.mju_sub(y, self.q_post, q)
+            mujoco.mju_scl(y, y, self.kq)
+            mujoco.mju_addToScl(y, v, -self.dq)
+            hy = pin.rnea(pm, pd, q, v, y)  # h + M y
         else:
-            mq = None
-            rhs[:, 2] = 0.0
-        lam = np.linalg.solve(jac @ minv @ jac.T, rhs)  # Lambda @ [a - J'v, e3, J M^-1 tau_0]
-        f_lam = jac.T @ lam  # J^T Lambda (...)
-        self.tau_0 = f_lam[:, 0] + self.h
-        if mq is not None:
-            self.tau_0 += mq - f_lam[:, 2]
+            hy = pin.nonLinearEffects(pm, pd, q, v)
+        # held directions: a_hold = G [p - p_ref, log3(R R_ref^T), J v]
+        mujoco.mju_sub(self._ep, self.p, self.p_ref)
+        mujoco.mju_mulMatMatT(self._rerr, self.rot, self.r_ref)
+        np.copyto(self._er, pin.log3(self._rerr))
+        c0 = self._c0
+        mujoco.mju_mulMatVec(c0, self._gain, self._z)
+        mujoco.mju_subFrom(c0, self.jdv)
+        if self.redundant:
+            mujoco.mju_mulMatVec(self._jy, jac, y)
+            mujoco.mju_subFrom(c0, self._jy)  # Lambda (a - J'v - J y): N^T M y folded in
+        jm, lam = self._jm, self._lam
+        mujoco.mju_mulMatMat(jm, jac, minv)
+        mujoco.mju_mulMatMatT(lam, jm, jac)
+        mujoco.mju_cholFactor(lam, 0.0)
+        x0 = self._x0
+        mujoco.mju_cholSolve(x0, lam, c0)
+        base = self.base
+        mujoco.mju_mulMatTVec(base, jac, x0)
+        mujoco.mju_addTo(base, hy)
         if self.shaped:
-            self.tau_u = f_lam[:, 1] / self.mass_kg
-            self.tau_b = -self.tau_u - self.jc
+            mujoco.mju_cholSolve(self._x1, lam, self._e6m)
+            mujoco.mju_mulMatTVec(self.tau_u, jac, self._x1)
         else:
-            self.tau_u = jac.T @ self.e6
-            self.tau_b = np.zeros_like(self.tau_u)
+            mujoco.mju_mulMatTVec(self.tau_u, jac, self.e6)
         if self.contact:
-            mjc = minv @ self.jc
-            self.g_0 = float(mjc @ (self.tau_0 - self.h))
-            self.g_u = float(mjc @ self.tau_u)
-            self.denom = float(mjc @ self.jc) + self.r_c + float(mjc @ self.tau_b)
+            b, jc = self._b, self.jc
+            mujoco.mju_mulMatVec(b, jm, jc)  # J M^-1 J_c^T
+            g0 = mujoco.mju_dot(b, x0)  # J_c M^-1 (tau_0 - h) = J_c (y + M^-1 J^T x0)
+            self.g_0 = g0 + mujoco.mju_dot(jc, y) if self.redundant else g0
+            if self.shaped:
+                self.g_u = mujoco.mju_dot(b, self._x1)
+                mujoco.mju_add(self.tau_s, self.tau_u, jc)
+                self.denom = self.r_c - self.g_u  # A + R + J_c M^-1 (-tau_u - J_c^T)
+            else:
+                self.g_u = mujoco.mju_dot(b, self.e6)
+                mujoco.mju_mulMatVec(self._mjc, minv, jc)
+                self.denom = mujoco.mju_dot(self._mjc, jc) + self.r_c
+        if self._drift_on:
+            et = self.p_t @ self._ep
+            dt = math.sqrt(mujoco.mju_dot(et, et))
+            dr = mujoco.mju_norm(self._er)
+            if dt > self.drift_t:
+                self.drift_t = dt
+            if dr > self.drift_r:
+                self.drift_r = dr
         self.fresh = True
 
     def force(self, u: float) -> float:
@@ -160,12 +228,22 @@ class OSC:
             self._compute()
         return max(0.0, (self.aref - self.g_0 - self.g_u * u) / self.denom)
 
-    def torque(self, u: float) -> tuple[np.ndarray, float]:
-        """Joint torques [N*m] for the normal force command u [N], and the contact force f [N]."""
+    def torque_into(self, out: np.ndarray, u: float) -> float:
+        """Write the joint torques [N*m] for command u [N] into ``out``; return f [N]."""
         if not self.fresh:
             self._compute()
-        f = self.force(u)
-        return self.tau_0 + self.tau_u * u + self.tau_b * f, f
+        mujoco.mju_addScl(out, self.base, self.tau_u, u)
+        if not self.contact:
+            return 0.0
+        f = max(0.0, (self.aref - self.g_0 - self.g_u * u) / self.denom)
+        if self.shaped and f != 0.0:
+            mujoco.mju_addToScl(out, self.tau_s, -f)
+        return f
+
+    def torque(self, u: float) -> tuple[np.ndarray, float]:
+        """Joint torques [N*m] for the normal force command u [N], and the contact force f [N]."""
+        f = self.torque_into(self._tau, u)
+        return self._tau, f
 
     def natural_mass(self) -> float:
         """Apparent mass along e3 of the natural variant, 1/(J M^-1 J^T)_33 [kg]."""

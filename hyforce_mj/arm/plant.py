@@ -112,12 +112,13 @@ class ArmPlant:
         self._steps = 0
         self._saturated = 0
         self._other = 0
-        self._peak_tau = np.zeros(w.nv)
-        self._drift_t = 0.0
-        self._drift_r = 0.0
+        self._peak = np.zeros(w.nv)  # running max of |tau| / tau_limit
+        self._ratio = np.zeros(w.nv)
         self._f_err = 0.0
-        self._r_ref = self.osc.r_ref
-        self._cf6 = np.zeros(6)
+        self._qfrc = d.qfrc_applied  # persistent view into MjData
+        # x1 [m] = c - n.p: the per-step divergence bound on n.p
+        self._np_min = float(w.plate_normal @ w.plate_point) + w.tip_radius \
+            - 0.9 * mm_to_m(config.tip_radius)
         #: normal force [N] MuJoCo applied during the last physics step (mj_contactForce)
         self.last_applied_force = 0.0
 
@@ -141,46 +142,49 @@ class ArmPlant:
             raise InputError("dt", f"must be a positive multiple of timestep={ts} s, got {dt}")
         if not math.isfinite(u):
             raise RunError(f"non-finite command u={u} at t={self.world.mj_data.time:.6f} s")
-        self._u = float(u)
-        m, d, o, lim = self.world.mj_model, self.world.mj_data, self.osc, self.world.tau_limit
+        self._u = u = float(u)
+        w = self.world
+        m, d, o, lim = w.mj_model, w.mj_data, self.osc, w.tau_limit
+        qfrc, ratio, peak = self._qfrc, self._ratio, self._peak
+        normal, e6, np_min = w.plate_normal, o.e6, self._np_min
+        step1, step2, dot = mujoco.mj_step1, mujoco.mj_step2, mujoco.mju_dot
         for _ in range(n):
-            tau, f = o.torque(self._u)
-            np.maximum(self._peak_tau, np.abs(tau), out=self._peak_tau)
-            if np.any(np.abs(tau) > lim):
+            f = o.torque_into(qfrc, u)
+            np.abs(qfrc, out=ratio)
+            np.divide(ratio, lim, out=ratio)
+            np.maximum(peak, ratio, out=peak)
+            if max(ratio.tolist()) > 1.0:
                 self._saturated += 1
-                np.clip(tau, -lim, lim, out=tau)
+                np.clip(qfrc, -lim, lim, out=qfrc)
             if o.other_constraints:
                 self._other += 1
-            d.qfrc_applied[:] = tau
-            mujoco.mj_step2(m, d)
+            step2(m, d)
             if o.contact and d.ncon:
-                mujoco.mj_contactForce(m, d, 0, self._cf6)
-                self.last_applied_force = float(self._cf6[0])
-                self._f_err = max(self._f_err, abs(float(d.efc_force[o.c_row]) - f))
+                fa = float(d.efc_force[o.c_row])  # condim 1: mj_contactForce's normal force
+                self.last_applied_force = fa
+                if abs(fa - f) > self._f_err:
+                    self._f_err = abs(fa - f)
             else:
                 self.last_applied_force = 0.0
-            mujoco.mj_step1(m, d)
+            step1(m, d)
             o.prepare()
             self._steps += 1
-            self._check()
-
-    def _check(self) -> None:
-        o, d = self.osc, self.world.mj_data
-        x1, x2 = self._x()
-        if not (math.isfinite(x1) and math.isfinite(x2)) or x1 > 0.9 * self.config.tip_radius:
-            raise RunError(f"arm diverged at t={d.time:.6f} s, physics step {self._steps}: "
-                           f"x1={x1} mm, x2={x2} mm/s")
-        dp = o.p_t @ (o.p - o.p_ref)
-        self._drift_t = max(self._drift_t, float(np.sqrt(dp @ dp)))
-        rot = self.world.pin_data.oMf[self.world.tip_frame].rotation
-        self._drift_r = max(self._drift_r, float(np.linalg.norm(pin.log3(rot @ self._r_ref.T))))
+            # divergence: x1 = r - n.(p - p_s) > 0.9 r, or a non-finite state
+            n_p, x2 = dot(normal, o.p), dot(e6, o.twist)
+            if not (n_p >= np_min and math.isfinite(n_p) and math.isfinite(x2)):
+                x1, x2 = self._x()
+                raise RunError(f"arm diverged at t={d.time:.6f} s, physics step {self._steps}: "
+                               f"x1={x1} mm, x2={x2} mm/s")
 
     def metrics(self) -> dict[str, Any]:
         """Inner-loop quality: drifts, torque use, saturation, apparent masses, force check."""
+        o = self.osc
+        if not o.fresh:
+            o._compute()  # the drifts are gathered per computed state: include the last one
         return {
-            "max_tangential_drift_mm": m_to_mm(self._drift_t),
-            "max_orientation_drift_rad": self._drift_r,
-            "peak_torque_ratio": (self._peak_tau / self.world.tau_limit).tolist(),
+            "max_tangential_drift_mm": m_to_mm(o.drift_t),
+            "max_orientation_drift_rad": o.drift_r,
+            "peak_torque_ratio": self._peak.tolist(),
             "saturated_steps": self._saturated,
             "other_constraint_steps": self._other,
             "physics_steps": self._steps,
