@@ -251,6 +251,12 @@ def main(argv: Sequence[str] | None = None) -> int:
             raise
         print(f"hyforce: error: {e}", file=sys.stderr)
         return EXIT_RUN
+    except Exception as e:  # noqa: BLE001 - never a traceback without --debug
+        if debug:
+            raise
+        print(f"hyforce: internal error: {type(e).__name__}: {e} (rerun with --debug for the "
+              "traceback)", file=sys.stderr)
+        return EXIT_RUN
     except KeyboardInterrupt:
         print("hyforce: interrupted", file=sys.stderr)
         return 130

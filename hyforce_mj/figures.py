@@ -15,6 +15,7 @@ import argparse
 import copy
 import csv
 import json
+import math
 from pathlib import Path
 from typing import Any
 
@@ -127,14 +128,29 @@ def sweep_plot(table: str | Path, path: str | Path) -> Path:
     if missing:
         raise InputError("--sweep", f"{table} lacks columns {', '.join(missing)}")
 
-    def col(name: str) -> np.ndarray:
-        return np.array([float(r[name]) if r[name] not in ("", "nan", None) else np.nan for r in rows])
+    def cell(text: str | None) -> tuple[float, bool]:
+        """(value, is_bound): '<-1000.0' is a bound (no bounce up to the cap); 'none:..' NaN."""
+        text = (text or "").strip()
+        if text.startswith("<"):
+            return float(text[1:]), True
+        try:
+            return float(text), False
+        except ValueError:
+            return math.nan, False
 
-    ke = col("ke")
+    def col(name: str) -> tuple[np.ndarray, np.ndarray]:
+        vals = [cell(r[name]) for r in rows]
+        return np.array([v for v, _ in vals]), np.array([b for _, b in vals])
+
+    ke = col("ke")[0]
     order = np.argsort(ke)
     fig, ax = plt.subplots(figsize=(7.0, 4.8), dpi=DPI)
     for law, mk in (("hybrid", "o-"), ("discontinuous", "s-"), ("threshold", "^-")):
-        ax.plot(ke[order], np.abs(col(f"x0_{law}"))[order], mk, ms=5, label=f"{law} (simulated)")
+        x0, bound = col(f"x0_{law}")
+        line, = ax.plot(ke[order], np.abs(x0)[order], mk, ms=5, label=f"{law} (simulated)")
+        if bound.any():  # no bounce found up to the cap: an arrow up at the cap
+            ax.plot(ke[bound], np.abs(x0[bound]), "^", ms=11, mfc="none",
+                    mec=line.get_color(), label=f"{law}: none up to the cap")
     try:
         from .sweep import PAPER
 
