@@ -45,6 +45,18 @@ def _print_json(obj: Any) -> None:
     print(dumps(obj))
 
 
+def _emit(obj: dict[str, Any], out: str | None, as_json: bool) -> bool:
+    """Write ``obj`` atomically to ``out`` (if given); print it if ``as_json``. Returns as_json."""
+    if out:
+        from .results import atomic_write_text, dumps
+
+        Path(out).parent.mkdir(parents=True, exist_ok=True)
+        atomic_write_text(out, dumps(obj) + "\n")
+    if as_json:
+        _print_json(obj)
+    return as_json
+
+
 # ----------------------------------------------------------------------------- verbs
 def cmd_design(a: argparse.Namespace) -> int:
     from .design import DesignRequest, design
@@ -113,14 +125,7 @@ def cmd_compare(a: argparse.Namespace) -> int:
     if a.duration is not None:
         sc = sc.with_values(run={"duration": a.duration})
     res = compare(sc)
-    if a.out:
-        from .results import atomic_write_text, dumps
-
-        Path(a.out).parent.mkdir(parents=True, exist_ok=True)
-        atomic_write_text(a.out, dumps(res) + "\n")
-    if a.json:
-        _print_json(res)
-    else:
+    if not _emit(res, a.out, a.json):
         print(f"{res['scenario']}: reduced vs arm at {res['sample_time']:g} s control period")
         print(f"  max |dx1| = {res['max_dx']:.3g} mm = {100 * res['max_dx_rel']:.3g} % of fd/ke")
         print(f"  max |dfc| = {res['force_err']:.3g} N = {100 * res['force_err_rel']:.3g} % of fd "
@@ -136,22 +141,12 @@ def cmd_calibrate(a: argparse.Namespace) -> int:
     from dataclasses import asdict
 
     from .arm import calibrate
-    from .arm.config import ROBOT_NAMES
+    from .arm.config import ROBOT_NAMES, ArmConfig
 
     if a.robot not in ROBOT_NAMES:
         raise InputError("--robot", f"unknown robot {a.robot!r}; valid: {', '.join(ROBOT_NAMES)}")
-    from .arm.config import ArmConfig
-
     cal = calibrate(a.robot, a.ke, a.be, timestep=a.timestep or ArmConfig().timestep)
-    d = asdict(cal)
-    if a.out:
-        from .results import atomic_write_text, dumps
-
-        Path(a.out).parent.mkdir(parents=True, exist_ok=True)
-        atomic_write_text(a.out, dumps(d) + "\n")
-    if a.json:
-        _print_json(d)
-    else:
+    if not _emit(asdict(cal), a.out, a.json):
         print(f"press test on the {cal.robot}, timestep {cal.timestep:g} s, {cal.n_samples} samples")
         print(f"  ke: target {cal.ke_target:g} N/mm, identified {cal.ke_identified:.6g} "
               f"({100 * cal.ke_error:+.4f} %)")
