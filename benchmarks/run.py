@@ -1,0 +1,440 @@
+"""Performance figures of issue 5, each a ratio measured in this run on this machine.
+
+    python -m benchmarks.run [--json] [--quick] [--reps N] [--only arm,reduced,sweep,video,memory]
+
+Every figure is the median of ``--reps`` (default 5, >= 5 unless --quick) repetitions with min
+and max; the two sides of each ratio are measured alternately in the same process (memory: in
+child processes). See benchmarks/README.md for the definitions and the results table.
+
+1. ``arm_step_ratio``: wall time per physics step of the full sampled loop
+   (``run.run_sampled``: sensor, controller.settle/output, trace, ``ArmPlant.step`` with the OSC,
+   force prediction and checks, ``mj_step2``/``mj_step1``; controller and sensing amortised
+   over the 4 physics steps of a control period) over the floor at the same state: ``mj_step2``
+   + ``mj_step1`` + exactly the Pinocchio calls the loop makes, once per physics step.
+2. ``reduced_speedup``: ``scipy.integrate.solve_ivp`` (DOP853, terminal events; the loosest
+   rtol in 1e-6..1e-13 whose switch times and final state are within 1e-8 of the exact
+   solution) over ``hybrid.simulate_exact``; the smaller of the nominal and ke = 500 cases.
+3. ``sweep_scaling``: Table I sweep (``sweep.sweep``, reduced plant) with 1 worker over 2.
+4. ``video_fps_ratio``: ``video.export_fps``: export frames/s over a bare Renderer loop.
+5. ``arm_peak_rss_mb``: peak RSS of ``hyforce run`` on the arm for 60 s simulated (child
+   process, ``os.wait4``), with a 15 s run for flatness.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import json
+import math
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+import tomllib
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+os.environ.setdefault("MUJOCO_GL", "egl")  # offscreen, as hyforce_mj does: before mujoco
+
+import mujoco  # noqa: E402
+import numpy as np  # noqa: E402
+import pinocchio as pin  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+ARM = ROOT / "scenarios" / "arm_nominal.toml"
+REDUCED = ROOT / "scenarios" / "paper_nominal.toml"
+_LWA = pin.LOCAL_WORLD_ALIGNED
+
+
+def stats(xs: list[float]) -> dict[str, float]:
+    """Median, min, max (and n) of a list of measurements."""
+    return {"median": statistics.median(xs), "min": min(xs), "max": max(xs), "n": len(xs)}
+
+
+def _ns() -> int:
+    return time.perf_counter_ns()
+
+
+# ------------------------------------------------------------------------------ 1. arm step
+class ArmBench:
+    """The nominal Panda in contact (force mode, t = 3 s), restorable to that exact state."""
+
+    def __init__(self, settle_s: float = 3.0) -> None:
+        from hyforce_mj.run import make_plant, run_sampled
+        from hyforce_mj.scenario import load
+        from hyforce_mj.sensing import Sensor
+
+        self.sc = sc = load(ARM)
+        self.plant, self.period = make_plant(sc)
+        self.ctrl = sc.build_controller(mass=self.plant.mass)
+        self.sensor = Sensor(sc.noise)
+        self.run_sampled = run_sampled
+        sol = run_sampled(self.plant, self.ctrl, self.sensor, sc.initial.q, settle_s, self.period)
+        self.q = int(sol.data[-1, 6])
+        w = self.plant.world
+        self.m, self.d = w.mj_model, w.mj_data
+        self.snap = mujoco.MjData(self.m)
+        mujoco.mj_copyData(self.snap, self.m, self.d)
+        self.u = self.plant._u
+        self.substeps = sc.arm.substeps
+        self.contact = self.plant.osc.contact
+
+    def restore(self) -> None:
+        mujoco.mj_copyData(self.d, self.m, self.snap)
+        self.plant._u = self.u
+        self.plant.osc.prepare()
+
+    def floor(self, n: int) -> float:
+        """ns per physics step: mj_step2 + mj_step1 + the loop's Pinocchio calls, once each."""
+        self.restore()
+        m, d, w = self.m, self.d, self.plant.world
+        pm, pd, fid = w.pin_model, w.pin_data, w.tip_frame
+        qpos, qvel, zero, y = d.qpos, d.qvel, np.zeros(w.nv), np.full(w.nv, 1e-3)
+        step1, step2 = mujoco.mj_step1, mujoco.mj_step2
+        fk, jj, gj, ga = pin.forwardKinematics, pin.computeJointJacobians, pin.getFrameJacobian, \
+            pin.getFrameClassicalAcceleration
+        up, mi, rnea = pin.updateFramePlacement, pin.computeMinverse, pin.rnea
+        t0 = _ns()
+        for _ in range(n):
+            step2(m, d)
+            step1(m, d)
+            fk(pm, pd, qpos, qvel, zero)
+            jj(pm, pd)
+            gj(pm, pd, fid, _LWA)
+            _ = ga(pm, pd, fid, _LWA).vector
+            up(pm, pd, fid)
+            mi(pm, pd, qpos)
+            rnea(pm, pd, qpos, qvel, y)
+        return (_ns() - t0) / n
+
+    def loop(self, n: int) -> float:
+        """ns per physics step of the full sampled loop over n physics steps."""
+        self.restore()
+        k = n // self.substeps
+        t0 = _ns()
+        sol = self.run_sampled(self.plant, self.ctrl, self.sensor, self.q, k * self.period,
+                               self.period)
+        el = _ns() - t0
+        if sol.termination != "time":
+            raise RuntimeError(f"arm benchmark run ended early: {sol.message}")
+        return el / (k * self.substeps)
+
+    def profile(self, n: int) -> dict[str, float]:
+        """µs per physics step of the loop's parts at this state (each timed alone)."""
+        self.restore()
+        m, d, w, o = self.m, self.d, self.plant.world, self.plant.osc
+        pm, pd, fid = w.pin_model, w.pin_data, w.tip_frame
+        q, v, zero, y = o.q, o.v, np.zeros(w.nv), o.y
+
+        def t(f: Callable[[], Any]) -> float:
+            for _ in range(50):
+                f()
+            t0 = _ns()
+            for _ in range(n):
+                f()
+            return (_ns() - t0) / n / 1e3
+
+        def mj_pair() -> None:
+            mujoco.mj_step2(m, d)
+            mujoco.mj_step1(m, d)
+
+        out = {
+            "mj_step2+mj_step1": t(mj_pair),
+        }
+        self.restore()
+        out.update({
+            "pin.forwardKinematics(q,v,0)": t(lambda: pin.forwardKinematics(pm, pd, q, v, zero)),
+            "pin.computeJointJacobians": t(lambda: pin.computeJointJacobians(pm, pd)),
+            "pin.getFrameJacobian": t(lambda: pin.getFrameJacobian(pm, pd, fid, _LWA)),
+            "pin.getFrameClassicalAcceleration": t(
+                lambda: pin.getFrameClassicalAcceleration(pm, pd, fid, _LWA).vector),
+            "pin.updateFramePlacement": t(lambda: pin.updateFramePlacement(pm, pd, fid)),
+            "pin.computeMinverse": t(lambda: pin.computeMinverse(pm, pd, q)),
+            "pin.rnea(q,v,y)": t(lambda: pin.rnea(pm, pd, q, v, y)),
+        })
+        pin_total = sum(val for key, val in out.items() if key.startswith("pin."))
+        prep = t(o.prepare)
+        comp = t(o._compute)
+        out["OSC.prepare (all)"] = prep
+        out["OSC._compute (all)"] = comp
+        out["glue: OSC.prepare minus its Pinocchio calls"] = prep - (pin_total - out["pin.rnea(q,v,y)"])
+        out["glue: OSC._compute minus rnea"] = comp - out["pin.rnea(q,v,y)"]
+        self.restore()
+        return out
+
+
+def bench_arm(reps: int, n: int) -> dict[str, Any]:
+    b = ArmBench()
+    b.floor(400)
+    b.loop(400)  # warm-up
+    ratios, floors, loops = [], [], []
+    for _ in range(reps):
+        f = b.floor(n)
+        lp = b.loop(n)
+        floors.append(f / 1e3)
+        loops.append(lp / 1e3)
+        ratios.append(lp / f)
+    prof = b.profile(max(200, n // 4))
+    loop_med = statistics.median(loops)
+    prof["glue: rest of ArmPlant.step + run_sampled (per physics step)"] = loop_med - (
+        prof["mj_step2+mj_step1"] + prof["OSC.prepare (all)"] + prof["OSC._compute (all)"])
+    return {"arm_step_ratio": stats(ratios), "loop_us_per_physics_step": stats(loops),
+            "floor_us_per_physics_step": stats(floors),
+            "loop_us_per_control_period": stats([x * b.substeps for x in loops]),
+            "floor_us_per_control_period": stats([x * b.substeps for x in floors]),
+            "physics_steps_per_rep": n, "in_contact": b.contact, "profile_us": prof,
+            "target": "<= 1.5"}
+
+
+# ------------------------------------------------------------------------- 2. reduced model
+def _reduced_case(ke: float | None) -> Any:
+    from hyforce_mj.scenario import from_dict
+
+    raw = tomllib.loads(REDUCED.read_text())
+    if ke is not None:
+        raw["environment"]["ke"] = ke
+        raw["controller"].pop("gamma1", None)  # the paper's 0.61 N is outside ke=500's range
+    return from_dict(raw, "stiff" if ke else "nominal")
+
+
+def bench_reduced(reps: int) -> dict[str, Any]:
+    from benchmarks.ivp import simulate_ivp
+    from hyforce_mj.hybrid import simulate_exact
+
+    out: dict[str, Any] = {}
+    worst: list[float] = []
+    for name, ke in (("nominal", None), ("stiff_ke500", 500.0)):
+        sc = _reduced_case(ke)
+        c = sc.build_controller()
+        args = (c, sc.env, sc.plant.mass, sc.initial.x1, sc.initial.x2, sc.initial.q,
+                sc.run.duration, sc.run.output_dt)
+
+        def exact() -> Any:
+            return simulate_exact(*args)  # noqa: B023
+
+        ref = exact().summary()
+        rtol, err = None, math.inf
+        for r in (1e-6, 1e-7, 1e-8, 1e-9, 1e-10, 1e-11, 1e-12, 1e-13):
+            iv = simulate_ivp(*args, rtol=r, atol=r * 1e-2)
+            if len(iv.switch_times) != len(ref["switch_times"]):
+                continue
+            e = max([abs(a - b) for a, b in zip(iv.switch_times, ref["switch_times"], strict=True)]
+                    + [abs(iv.x1 - ref["final_position"]), abs(iv.x2 - ref["final_velocity"])])
+            if e <= 1e-8:
+                rtol, err = r, e
+                break
+        if rtol is None:
+            out[name] = {"error": "solve_ivp did not reach 1e-8"}
+            continue
+        te, ti = [], []
+        for _ in range(reps):
+            t0 = _ns()
+            exact()
+            te.append((_ns() - t0) / 1e6)
+            t0 = _ns()
+            simulate_ivp(*args, rtol=rtol, atol=rtol * 1e-2)
+            ti.append((_ns() - t0) / 1e6)
+        sp = [b / a for a, b in zip(te, ti, strict=True)]
+        worst.append(statistics.median(sp))
+        out[name] = {"speedup": stats(sp), "exact_ms": stats(te), "ivp_ms": stats(ti),
+                     "ivp_rtol": rtol, "ivp_atol": rtol * 1e-2, "max_error": err,
+                     "switches": len(ref["switch_times"]), "ke": sc.env.ke,
+                     "duration_s": sc.run.duration}
+    if worst:
+        key = min((k for k in out if "speedup" in out[k]), key=lambda k: out[k]["speedup"]["median"])
+        out["reduced_speedup"] = out[key]["speedup"] | {"case": key}
+    out["target"] = ">= 20"
+    return out
+
+
+# ---------------------------------------------------------------------------------- 3. sweep
+def bench_sweep(reps: int, quick: bool) -> dict[str, Any]:
+    try:
+        sw = importlib.import_module("hyforce_mj.sweep")
+        sweep, params_cls = sw.sweep, sw.SweepParams
+        kes = tuple(float(k) for k in sorted(sw.PAPER))
+    except (ImportError, AttributeError) as e:
+        return {"available": False, "reason": f"hyforce_mj.sweep not available ({e})"}
+    from hyforce_mj.scenario import load
+
+    sc = load(REDUCED)
+    if quick:
+        kes = kes[:4]
+    params = params_cls(ke=kes)
+    t1, t2 = [], []
+    for _ in range(reps):
+        for w, acc in ((1, t1), (2, t2)):
+            with tempfile.TemporaryDirectory() as d:
+                t0 = _ns()
+                sweep(sc, params, d, workers=w, progress=False)
+                acc.append((_ns() - t0) / 1e9)
+    rows, cases = len(kes), len(kes) * len(params.laws)
+    return {"available": True, "sweep_scaling": stats([a / b for a, b in zip(t1, t2, strict=True)]),
+            "seconds_1_worker": stats(t1), "seconds_2_workers": stats(t2),
+            "rows_per_s_1_worker": stats([rows / t for t in t1]),
+            "rows_per_s_2_workers": stats([rows / t for t in t2]),
+            "rows": rows, "cases": cases, "target": ">= 1.8"}
+
+
+# ---------------------------------------------------------------------------------- 4. video
+def bench_video(reps: int, quick: bool) -> dict[str, Any]:
+    try:
+        vid = importlib.import_module("hyforce_mj.video")
+        export_fps, opts_cls = vid.export_fps, vid.VideoOptions
+    except (ImportError, AttributeError) as e:
+        return {"available": False, "reason": f"hyforce_mj.video not available ({e})"}
+    opts = opts_cls(duration=1.0 if quick else 2.0)
+    ratios, exp, bare = [], [], []
+    try:
+        for _ in range(reps):
+            with tempfile.TemporaryDirectory() as d:
+                r = export_fps(ARM, Path(d) / "bench.mp4", opts)
+            ratios.append(r["ratio"])
+            exp.append(r["export_fps"])
+            bare.append(r["bare_fps"])
+    except Exception as e:  # no GL context, encoder missing, ...
+        return {"available": False, "reason": f"video export failed: {type(e).__name__}: {e}"}
+    return {"available": True, "video_fps_ratio": stats(ratios), "export_fps": stats(exp),
+            "bare_fps": stats(bare), "size": [opts.width, opts.height], "preset": opts.preset,
+            "scene": "arm_nominal", "target": ">= 0.8"}
+
+
+# --------------------------------------------------------------------------------- 5. memory
+def _child_rss(duration: float) -> tuple[float, float]:
+    """(peak RSS [MB], wall [s]) of ``hyforce run`` on the arm for ``duration`` s simulated."""
+    d = tempfile.mkdtemp(prefix="hyforce-bench-")
+    text = ARM.read_text().replace("duration = 5.0", f"duration = {duration!r}")
+    scen = Path(d) / "arm_bench.toml"
+    scen.write_text(text)
+    code = ("import sys; from hyforce_mj.cli import main; "
+            f"sys.exit(main(['run', {str(scen)!r}, '--out', {str(Path(d) / 'out')!r}, '--json']))")
+    t0 = time.perf_counter()
+    p = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.DEVNULL,
+                         stderr=subprocess.PIPE, cwd=ROOT)
+    _, status, ru = os.wait4(p.pid, 0)
+    wall = time.perf_counter() - t0
+    p.returncode = os.waitstatus_to_exitcode(status)
+    err = p.stderr.read().decode() if p.stderr else ""
+    if p.returncode != 0:
+        raise RuntimeError(f"arm run of {duration} s failed: {err[-500:]}")
+    subprocess.run(["rm", "-rf", d], check=False)
+    return ru.ru_maxrss / 1024.0, wall
+
+
+def bench_memory(reps: int, quick: bool) -> dict[str, Any]:
+    long_s, short_s = (20.0, 5.0) if quick else (60.0, 15.0)
+    longs, shorts, walls = [], [], []
+    for _ in range(reps):
+        a, w = _child_rss(long_s)
+        b, _ = _child_rss(short_s)
+        longs.append(a)
+        shorts.append(b)
+        walls.append(w)
+    return {"arm_peak_rss_mb": stats(longs), f"peak_rss_mb_{short_s:g}s": stats(shorts),
+            "growth_mb": stats([a - b for a, b in zip(longs, shorts, strict=True)]),
+            "long_s": long_s, "short_s": short_s, "wall_s_long": stats(walls),
+            "target": "flat in the duration"}
+
+
+# ------------------------------------------------------------------------------------ main
+FIGURES = ("arm", "reduced", "sweep", "video", "memory")
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m benchmarks.run", description=__doc__.split("\n")[0])
+    ap.add_argument("--json", action="store_true", help="print one JSON object")
+    ap.add_argument("--quick", action="store_true", help="3 repetitions, shorter runs (a smoke test)")
+    ap.add_argument("--reps", type=int, default=None, help="repetitions per figure (default 5)")
+    ap.add_argument("--only", default=",".join(FIGURES), help="comma list of " + ",".join(FIGURES))
+    a = ap.parse_args(argv)
+    reps = a.reps or (3 if a.quick else 5)
+    only = [f.strip() for f in a.only.split(",") if f.strip()]
+    bad = [f for f in only if f not in FIGURES]
+    if bad:
+        ap.error(f"unknown figure(s) {bad}; choose from {FIGURES}")
+    res: dict[str, Any] = {"machine": {"cpus": os.cpu_count(), "python": sys.version.split()[0],
+                                       "mujoco": mujoco.__version__, "pinocchio": pin.__version__},
+                           "reps": reps, "quick": a.quick}
+    log = (lambda s: print(s, file=sys.stderr, flush=True)) if a.json else print
+    if "arm" in only:
+        log("arm step ...")
+        res["arm"] = bench_arm(reps, 800 if a.quick else 4000)
+    if "reduced" in only:
+        log("reduced model ...")
+        res["reduced"] = bench_reduced(reps)
+    if "sweep" in only:
+        log("sweep ...")
+        res["sweep"] = bench_sweep(reps, a.quick)
+    if "video" in only:
+        log("video ...")
+        res["video"] = bench_video(reps, a.quick)
+    if "memory" in only:
+        log("memory ...")
+        res["memory"] = bench_memory(reps, a.quick)
+    headline = {
+        "arm_step_ratio": res.get("arm", {}).get("arm_step_ratio", {}).get("median"),
+        "reduced_speedup": res.get("reduced", {}).get("reduced_speedup", {}).get("median"),
+        "sweep_scaling": res.get("sweep", {}).get("sweep_scaling", {}).get("median"),
+        "video_fps_ratio": res.get("video", {}).get("video_fps_ratio", {}).get("median"),
+        "arm_peak_rss_mb": res.get("memory", {}).get("arm_peak_rss_mb", {}).get("median"),
+    }
+    out = headline | res
+    if a.json:
+        print(json.dumps(out, indent=1, default=float))
+    else:
+        print(table(out))
+    return 0
+
+
+def _fmt(s: dict[str, float] | None, digits: int = 3) -> str:
+    if not s:
+        return "n/a"
+    return f"{s['median']:.{digits}g} [{s['min']:.{digits}g}, {s['max']:.{digits}g}]"
+
+
+def table(r: dict[str, Any]) -> str:
+    """Markdown results table: median [min, max] per figure, with the target."""
+    lines = ["| figure | median [min, max] | target | detail |", "|---|---|---|---|"]
+    if "arm" in r:
+        a = r["arm"]
+        lines.append(f"| 1. arm step / floor | {_fmt(a['arm_step_ratio'])} | <= 1.5 | loop "
+                     f"{_fmt(a['loop_us_per_physics_step'])} µs vs floor "
+                     f"{_fmt(a['floor_us_per_physics_step'])} µs per physics step |")
+    if "reduced" in r:
+        rd = r["reduced"]
+        for k in ("nominal", "stiff_ke500"):
+            c = rd.get(k, {})
+            if "speedup" in c:
+                lines.append(f"| 2. reduced: solve_ivp / exact ({k}) | {_fmt(c['speedup'])} | >= 20 "
+                             f"| exact {_fmt(c['exact_ms'])} ms, ivp {_fmt(c['ivp_ms'])} ms "
+                             f"(rtol {c['ivp_rtol']:g}, err {c['max_error']:.1e}) |")
+    if "sweep" in r:
+        s = r["sweep"]
+        if s.get("available"):
+            lines.append(f"| 3. sweep 1 worker / 2 workers | {_fmt(s['sweep_scaling'])} | >= 1.8 | "
+                         f"{_fmt(s['rows_per_s_2_workers'])} rows/s with 2 workers, "
+                         f"{_fmt(s['rows_per_s_1_worker'])} with 1 ({s['rows']} rows) |")
+        else:
+            lines.append(f"| 3. sweep | not available | >= 1.8 | {s['reason']} |")
+    if "video" in r:
+        v = r["video"]
+        if v.get("available"):
+            lines.append(f"| 4. video export / bare render | {_fmt(v['video_fps_ratio'])} | >= 0.8 | "
+                         f"export {_fmt(v['export_fps'])} fps, bare {_fmt(v['bare_fps'])} fps "
+                         f"({v['size'][0]}x{v['size'][1]}) |")
+        else:
+            lines.append(f"| 4. video | not available | >= 0.8 | {v['reason']} |")
+    if "memory" in r:
+        m = r["memory"]
+        short = m[f"peak_rss_mb_{m['short_s']:g}s"]
+        lines.append(f"| 5. arm peak RSS {m['long_s']:g} s [MB] | {_fmt(m['arm_peak_rss_mb'], 4)} | flat | "
+                     f"{m['short_s']:g} s run {_fmt(short, 4)} MB, "
+                     f"growth {_fmt(m['growth_mb'])} MB |")
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
