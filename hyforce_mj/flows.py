@@ -129,6 +129,23 @@ class Flow:
     def accel(self, x1: float | np.ndarray, x2: float | np.ndarray) -> float | np.ndarray:
         return -self.a0 * x1 - self.a1 * x2 + self.b0
 
+    def never_reaches(self, g: LinearGuard, x1: float, x2: float) -> bool:
+        """True if the flow from ``(x1, x2)`` can never make ``g >= 0`` (for all t >= 0).
+
+        For ``a0 > 0, a1 >= 0`` the energy ``E = a0*y^2 + x2^2`` (``y = x1 - b0/a0``) has
+        ``E' = -2*a1*x2^2 <= 0``, so the ellipse ``E <= E(0)`` is invariant, and on it
+        ``max g = g(b0/a0, 0) + sqrt(E(0)*(c1^2/a0 + c2^2))``. A certificate, not a guess.
+        """
+        a0 = self.a0
+        if not (a0 > 0.0 and self.a1 >= 0.0):
+            return False
+        xe = self.b0 / a0
+        y = x1 - xe
+        energy = a0 * y * y + x2 * x2
+        reach = math.sqrt(energy * (g.c1 * g.c1 / a0 + g.c2 * g.c2))
+        centre = g.c1 * xe + g.d
+        return centre + reach * (1.0 + 1e-9) + 1e-300 < -1e-12 * (abs(centre) + reach)
+
 
 @dataclass(frozen=True, slots=True)
 class LinearGuard:
@@ -161,15 +178,22 @@ def first_crossing(
         return horizon, -1
     h = 0.25 / flow.rate
     t0 = 0.0
+    live = list(range(len(guards)))
+    a, b = x1, x2  # state at the chunk start
     while t0 < horizon:
+        live = [i for i in live if not flow.never_reaches(guards[i], a, b)]
+        if not live:
+            return horizon, -1
         t1 = min(horizon, t0 + _GRID * h)
         n = max(2, int(math.ceil((t1 - t0) / h)) + 1)
         ts = np.linspace(t0, t1, n)
         y1, y2 = flow.state(x1, x2, ts)
         if not (np.all(np.isfinite(y1)) and np.all(np.isfinite(y2))):
             return float(ts[0]), -2  # overflow: caller reports divergence
+        a, b = float(y1[-1]), float(y2[-1])
         best_t, best_i = math.inf, -1
-        for i, g in enumerate(guards):
+        for i in live:
+            g = guards[i]
             gv = np.asarray(g.value(y1, y2))
             gr = np.asarray(g.rate(flow, y1, y2))
             tc = _crossing_in(flow, x1, x2, g, ts, gv, gr)

@@ -108,6 +108,7 @@ def run_sampled(
                            f"(< chatter_dwell = {chatter_dwell:g} s) at t = {s.t:.6g} s (step {k})")
                 break
             jumps.append(Jump(s.t, j, q, nq, signal, y.x1 if signal == "x1" else y.fc))
+            trace.add(s.t, j, s.x1, s.x2, s.fc, y.fc, q, controller.output(q, y))  # (t, j) side
             j += 1
             q = nq
         u = controller.output(q, y)

@@ -128,10 +128,16 @@ class Scenario:
     def with_values(self, **sections: dict[str, Any]) -> Scenario:
         """A re-validated copy with some keys replaced, e.g. ``with_values(initial={"x1": -2})``.
 
-        Works on the original document, so design = "auto" re-designs what was not given."""
+        Works on the original document, so design = "auto" re-designs what was not given;
+        a value of None removes the key (back to its default or to the design's choice)."""
         raw = copy.deepcopy(self.raw)
         for sec, vals in sections.items():
-            raw.setdefault(sec, {}).update(vals)
+            table = raw.setdefault(sec, {})
+            for k, v in vals.items():
+                if v is None:
+                    table.pop(k, None)
+                else:
+                    table[k] = v
         return from_dict(raw, name=self.name, source_hash=self.source_hash)
 
 
