@@ -71,7 +71,12 @@ def run_tasks(fn: Callable[[T], R], tasks: Sequence[T], workers: int | None = No
 
 
 def _start_method() -> str:
-    """"spawn" (safe with threads), or "fork" when __main__ cannot be re-imported (stdin, REPL)."""
+    """"fork" on Linux: a worker starts in ~10 ms with everything imported, where a spawned
+    one re-imports numpy/scipy (~1 s, longer than the whole Table I sweep). The workers only
+    run simulations (no locks shared with the parent's threads). Elsewhere "spawn", or "fork"
+    when __main__ cannot be re-imported (stdin, REPL)."""
+    if sys.platform.startswith("linux"):
+        return "fork"
     main = sys.modules.get("__main__")
     path = getattr(main, "__file__", None)
     return "spawn" if path and Path(path).is_file() else "fork"
