@@ -108,3 +108,17 @@ def test_calibrate_cli(capsys) -> None:
     assert d["timestep"] == 2.5e-4
     assert main(["calibrate", "--ke", "25", "--be", "0.3", "--robot", "kuka"]) == 2
     assert "valid: panda, ur5" in capsys.readouterr().err
+
+
+def test_arm_timestep_too_large_for_stiffness_is_refused() -> None:
+    from hyforce_mj.errors import InputError
+    from hyforce_mj.run import run
+
+    sc = load(ARM).with_values(environment={"ke": 500.0}, controller={"gamma1": None},
+                               arm={"timestep": 0.002, "control_period": 0.002},
+                               initial={"x1": -0.01})
+    with pytest.raises(InputError) as e:
+        run(sc)
+    assert e.value.field == "arm.timestep" and "use <=" in str(e.value)
+    ok = float(str(e.value).rsplit("use <= ", 1)[1].split(" s")[0])
+    assert 8e-4 < ok < 1e-3  # measured 8.85e-4 s = 0.3 / sqrt(5e5 N/m / 4.36 kg)

@@ -22,7 +22,7 @@ from hyforce_mj.arm.model import World, build_world
 from hyforce_mj.arm.osc import OSC
 from hyforce_mj.errors import InputError, RunError, ScenarioError
 from hyforce_mj.plant import PlantState
-from hyforce_mj.units import m_to_mm, mass_from_si, mass_to_si, mm_to_m
+from hyforce_mj.units import m_to_mm, mass_from_si, mass_to_si, mm_to_m, stiffness_to_si
 
 
 def tool_rotation(world: World, q_ref: np.ndarray) -> np.ndarray:
@@ -64,6 +64,9 @@ def solve_ik(world: World, target: pin.SE3, q0: np.ndarray, iters: int = 300,
     return q, err
 
 
+CONTACT_STEP_BOUND = 0.3  #: largest sqrt(ke/m_true)*timestep accepted (m_true: the real tip mass)
+
+
 class ArmPlant:
     """MuJoCo arm under the OSC inner loop; normal-direction state in N, mm, s.
 
@@ -73,14 +76,16 @@ class ArmPlant:
 
     def __init__(self, config: ArmConfig, ke: float, be: float, mass: float = 1.0,
                  x1: float = -1.0, x2: float = 0.0) -> None:
-        for name, val, lo in (("ke", ke, 0.0), ("be", be, -1.0), ("mass", mass, 0.0)):
-            if not (math.isfinite(val) and val > lo) or (name == "be" and val < 0.0):
-                raise InputError(name, f"must be finite and {'>= 0' if name == 'be' else '> 0'}"
+        for name, val, lo in (("environment.ke", ke, 0.0), ("environment.be", be, -1.0),
+                              ("plant.mass", mass, 0.0)):
+            if not (math.isfinite(val) and val > lo) or (name.endswith("be") and val < 0.0):
+                raise InputError(name, f"must be finite and {'>= 0' if name.endswith('be') else '> 0'}"
                                        f", got {val}")
         if not (math.isfinite(x1) and math.isfinite(x2)):
-            raise InputError("x1", f"initial state must be finite, got ({x1}, {x2})")
+            raise InputError("initial.x1", f"initial state must be finite, got ({x1}, {x2})")
         if x1 >= 0.9 * config.tip_radius:
-            raise InputError("x1", f"initial penetration {x1} mm exceeds the tip radius")
+            raise InputError("initial.x1", f"initial penetration {x1} mm exceeds 0.9 * the tip "
+                                           f"radius ({config.tip_radius} mm)")
         self.config = config
         self.ke, self.be = ke, be
         self.world = w = build_world(config)
@@ -105,6 +110,13 @@ class ArmPlant:
         self.osc.prepare()
         self.osc.set_reference()
         self.natural_mass_kg = self.osc.natural_mass()
+        omega_dt = math.sqrt(stiffness_to_si(ke) / self.natural_mass_kg) * config.timestep
+        if omega_dt > CONTACT_STEP_BOUND:
+            ok = CONTACT_STEP_BOUND / math.sqrt(stiffness_to_si(ke) / self.natural_mass_kg)
+            raise InputError("arm.timestep", f"{config.timestep:g} s is too large for ke = {ke:g} "
+                                             f"N/mm on the {config.robot}'s {self.natural_mass_kg:.3g}"
+                                             f" kg tip: sqrt(ke/m)*dt = {omega_dt:.3g} > "
+                                             f"{CONTACT_STEP_BOUND}; use <= {ok:.3g} s")
         self.held_mass_kg = self.osc.held_mass()
         self.mass = mass if config.inertia == "shaped" else mass_from_si(self.natural_mass_kg)
         self._u = 0.0
