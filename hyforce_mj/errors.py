@@ -15,6 +15,9 @@ class InputError(HyforceError):
         self.message = message
         super().__init__(f"{field}: {message}" if field else message)
 
+    def __reduce__(self) -> tuple[type, tuple[str, str]]:  # picklable across worker processes
+        return (type(self), (self.field, self.message))
+
 
 class ScenarioError(InputError):
     """A scenario file or value is invalid."""

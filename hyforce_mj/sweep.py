@@ -132,9 +132,22 @@ def boundary(case: Case) -> dict[str, Any]:
     runs: list[dict[str, Any]] = []
 
     def clean(x: float) -> bool:
-        o = classify(sc, x, p.plant)
+        try:
+            o = classify(sc, x, p.plant)
+        except InputError as e:  # the arm cannot be placed that far from its plate
+            if e.field == "arm.plate_position":
+                raise _Unreachable from None
+            raise
         runs.append(o)
         return o["clean"]
+
+    def check(x: float, expect: bool) -> list[dict[str, Any]]:
+        try:
+            return [dict(classify(sc, x, p.plant), expect_clean=expect)]
+        except InputError as e:
+            if e.field == "arm.plate_position":
+                return []
+            raise
 
     near, far, status = -p.start, None, "bisected"
     if not clean(near):
@@ -143,7 +156,12 @@ def boundary(case: Case) -> dict[str, Any]:
     else:
         while True:
             x = max(2.0 * near, -p.cap)
-            if clean(x):
+            try:
+                ok = clean(x)
+            except _Unreachable:
+                status = "beyond_reach"  # no bounce from any start the arm can be placed at
+                break
+            if ok:
                 near = x
                 if x <= -p.cap:
                     status = "beyond_cap"
@@ -163,10 +181,9 @@ def boundary(case: Case) -> dict[str, Any]:
         width = near - far
     checks = []
     if near is not None:
-        checks += [dict(classify(sc, f * near, p.plant), expect_clean=True) for f in INSIDE]
+        checks += [c for f in INSIDE for c in check(f * near, True)]
     if far is not None:
-        checks += [dict(classify(sc, max(f * far, -p.cap), p.plant), expect_clean=False)
-                   for f in OUTSIDE]
+        checks += [c for f in OUTSIDE for c in check(max(f * far, -p.cap), False)]
     bad = [c["x1"] for c in checks if c["clean"] != c["expect_clean"]]
     d = sc.design
     assert d is not None
@@ -179,9 +196,15 @@ def boundary(case: Case) -> dict[str, Any]:
             "gamma2": d.gamma2, "gamma": sc.controller.gamma}
 
 
+class _Unreachable(Exception):
+    """A start farther than the arm can be placed from the plate."""
+
+
 def _x0_text(rec: dict[str, Any], cap: float) -> str:
     if rec["status"] == "beyond_cap":
         return f"<{-cap!r}"
+    if rec["status"] == "beyond_reach":  # no bounce up to the farthest reachable start
+        return f"<{rec['x0']!r}"
     if rec["status"].startswith("fails_at_start"):
         return "none:" + rec["status"].split("(")[1].split(",")[0]
     return repr(rec["x0"])
@@ -224,8 +247,9 @@ def tables(params: SweepParams, recs: dict[str, dict[str, Any]], raw: dict[str, 
             "monotone_violations": viol,
             "cases": [recs[k] for k in sorted(recs)]}
     md += ["", f"Units: mm, mm/s, N. x0 = farthest start x1(0) (x2(0) = 0, q = 0) without "
-           f"bounce ({BOUNCE_DEFINITION}), tolerance {meta['tolerance']}; '<-cap' = no bounce "
-           "up to the cap; 'none:zeno' = not clean even from -start (e.g. threshold gamma = "
+           f"bounce ({BOUNCE_DEFINITION}), tolerance {meta['tolerance']}; '<x' = no bounce "
+           "from any start up to x (the cap, or on the arm the farthest start it can be placed "
+           "at); 'none:zeno' = not clean even from -start (e.g. threshold gamma = "
            "gamma2 > fd at ke = 1: the force equilibrium is below the threshold). kf paper at "
            "ke = 10 is a misprint (text: 40). The paper's x0 "
            "columns do not follow from simulating the stated model; ours are not tuned.",
