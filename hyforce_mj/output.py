@@ -71,7 +71,7 @@ def write_run(res: RunResult, out: Path) -> dict[str, Any]:
     return summary
 
 
-def _decimated(trace: Trace, max_rows: int = 200_000) -> np.ndarray:
+def _decimated(trace: Trace, max_rows: int = 50_000) -> np.ndarray:
     """Rows for the figures: all of a normal run, every k-th row of a very long one."""
     k = max(1, -(-trace.n // max_rows))
     parts = [b[::k] for b in trace.blocks()] if k > 1 else list(trace.blocks())

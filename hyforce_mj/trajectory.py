@@ -58,7 +58,7 @@ class Trace:
 
     BLOCK = 4096
 
-    def __init__(self, keep: int = 262_144) -> None:
+    def __init__(self, keep: int = 32_768) -> None:
         self._rows: list[tuple[float, ...]] = []
         self._blocks: list[np.ndarray] = []
         self._in_memory = 0
