@@ -359,6 +359,9 @@ def main(argv: list[str] | None = None) -> int:
                                        "mujoco": mujoco.__version__, "pinocchio": pin.__version__},
                            "reps": reps, "quick": a.quick}
     log = (lambda s: print(s, file=sys.stderr, flush=True)) if a.json else print
+    if "memory" in only:  # first: a child's ru_maxrss counts this process's forked image
+        log("memory ...")
+        res["memory"] = bench_memory(reps, a.quick)
     if "arm" in only:
         log("arm step ...")
         res["arm"] = bench_arm(reps, 800 if a.quick else 4000)
@@ -371,9 +374,6 @@ def main(argv: list[str] | None = None) -> int:
     if "video" in only:
         log("video ...")
         res["video"] = bench_video(reps, a.quick)
-    if "memory" in only:
-        log("memory ...")
-        res["memory"] = bench_memory(reps, a.quick)
     headline = {
         "arm_step_ratio": res.get("arm", {}).get("arm_step_ratio", {}).get("median"),
         "reduced_speedup": res.get("reduced", {}).get("reduced_speedup", {}).get("median"),

@@ -3,12 +3,13 @@
 
 from __future__ import annotations
 
-import os
 import subprocess
 import sys
+import time
 import tomllib
 from pathlib import Path
 
+import psutil
 import tomli_w
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -24,19 +25,23 @@ def _scenario(tmp: Path, name: str, src: str, **sections: dict) -> Path:
 
 
 def _peak_rss_mb(cmds: list[list[str]]) -> list[float]:
-    """Run the commands concurrently; peak RSS [MB] of each (with its children)."""
+    """Run the commands concurrently; peak RSS [MB] of each (process tree), sampled every
+    20 ms with psutil (ru_maxrss would count the forked image of this large test process)."""
     procs = [subprocess.Popen(c, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
              for c in cmds]
-    peaks = {}
-    for _ in procs:
-        pid, status, ru = os.wait4(-1, 0)
-        peaks[pid] = (status, ru.ru_maxrss / 1024.0)
-    out = []
+    handles = [psutil.Process(p.pid) for p in procs]
+    peaks = [0.0] * len(procs)
+    while any(p.poll() is None for p in procs):
+        for i, h in enumerate(handles):
+            try:
+                tree = [h, *h.children(recursive=True)]
+                peaks[i] = max(peaks[i], sum(t.memory_info().rss for t in tree) / 2**20)
+            except psutil.Error:
+                pass
+        time.sleep(0.02)
     for p in procs:
-        status, mb = peaks[p.pid]
-        assert os.waitstatus_to_exitcode(status) == 0, p.stderr.read().decode()[-2000:]
-        out.append(mb)
-    return out
+        assert p.returncode == 0, p.stderr.read().decode()[-2000:]
+    return peaks
 
 
 def test_ten_minute_arm_run_has_flat_memory(tmp_path: Path) -> None:
@@ -47,7 +52,8 @@ def test_ten_minute_arm_run_has_flat_memory(tmp_path: Path) -> None:
                                cli + [str(short), "--out", str(tmp_path / "S")]])
     last = (tmp_path / "L/trajectory.csv").read_text().rstrip().rsplit("\n", 1)[1]
     assert last.startswith("600.0")
-    # measured: ~240 MB for both; 600k rows would hold ~40 MB more if kept in memory
+    print(f"arm peak RSS: 600 s {big:.1f} MB, 60 s {small:.1f} MB")
+    # measured: see the closing note; 600k rows held in memory would add ~40 MB
     assert big - small < 15.0, (big, small)
 
 
@@ -59,4 +65,5 @@ def test_thousand_run_montecarlo_has_flat_memory(tmp_path: Path) -> None:
                                base + ["--runs", "50", "--out", str(tmp_path / "S")]])
     rows = (tmp_path / "B/montecarlo.csv").read_text().splitlines()
     assert len(rows) == 3  # header + one row per law
+    print(f"Monte Carlo peak RSS: 1000 runs {big:.1f} MB, 100 runs {small:.1f} MB")
     assert big - small < 15.0, (big, small)

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import pytest
 
+from hyforce_mj.output import write_run
 from hyforce_mj.run import run
 from hyforce_mj.scenario import load
 
@@ -14,13 +15,17 @@ ALL = sorted(p.stem for p in DIR.glob("*.toml"))
 
 
 @pytest.fixture(scope="module")
-def results() -> dict[str, dict]:
+def results(tmp_path_factory: pytest.TempPathFactory) -> dict[str, dict]:
+    """Run every scenario once and write its result folder (summary, trajectory, figures)."""
+    folder = tmp_path_factory.mktemp("runs")
     out = {}
     for name in ALL:
         sc = load(DIR / f"{name}.toml")
         if sc.plant.kind == "arm":  # the transients are over by 2.5 s
             sc = sc.with_values(run={"duration": min(sc.run.duration, 2.5)})
-        out[name] = run(sc).summary() | {"_sc": sc}
+        res = run(sc)
+        write_run(res, folder / name)
+        out[name] = res.summary() | {"_sc": sc, "_dir": folder / name}
     return out
 
 
@@ -120,3 +125,13 @@ def test_arm_variants_agree_with_nominal(results: dict) -> None:
     t0 = results["arm_nominal"]["switch_times"][0]
     for name in ("arm_tilted", "arm_ur5"):
         assert abs(results[name]["switch_times"][0] - t0) <= 1e-3
+
+
+@pytest.mark.parametrize("name", ALL)
+def test_figures_written(results: dict, name: str) -> None:
+    from PIL import Image
+
+    for png in ("phase.png", "timeseries.png"):
+        with Image.open(results[name]["_dir"] / png) as im:
+            assert im.format == "PNG" and im.size[0] >= 900 and im.size[1] >= 700
+            assert len(set(im.convert("L").getdata())) > 20  # drawn, not blank
