@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from hyforce_mj.output import write_run
@@ -134,4 +135,4 @@ def test_figures_written(results: dict, name: str) -> None:
     for png in ("phase.png", "timeseries.png"):
         with Image.open(results[name]["_dir"] / png) as im:
             assert im.format == "PNG" and im.size[0] >= 900 and im.size[1] >= 700
-            assert len(set(im.convert("L").getdata())) > 20  # drawn, not blank
+            assert len(np.unique(np.asarray(im.convert("L")))) > 20  # drawn, not blank
