@@ -17,9 +17,29 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from scipy.optimize import brentq
+
+
+def _oscillatory(m: Any, sig: float, d: float, t: Any) -> tuple[Any, Any]:
+    """``(phi, phi')`` for ``s^2 = d <= 0`` with ``m`` = numpy (arrays) or math (floats)."""
+    e = m.exp(sig * t)
+    if d < 0.0:
+        w = math.sqrt(-d)
+        shc = m.sin(w * t) / w
+        return e * shc, e * (m.cos(w * t) + sig * shc)
+    return e * t, e * (1.0 + sig * t)
+
+
+def _integral(a0: float, a1: float, t: Any, phi: Any, dphi: Any) -> Any:
+    """``Int_0^t phi`` from ``phi, phi'`` (floats or arrays)."""
+    if a0 != 0.0:
+        return (1.0 - dphi - a1 * phi) / a0
+    if a1 != 0.0:
+        return (t - phi) / a1
+    return 0.5 * t * t
 
 
 @dataclass(frozen=True, slots=True)
@@ -55,23 +75,9 @@ class Flow:
                     ep, em = np.exp(lp * t), np.exp(lm * t)
                     phi = np.where(big, (ep - em) / (2 * s), phi)
                     dphi = np.where(big, (lp * ep - lm * em) / (2 * s), dphi)
-            elif d < 0.0:
-                w = math.sqrt(-d)
-                e = np.exp(sig * t)
-                shc = np.sin(w * t) / w
-                phi = e * shc
-                dphi = e * (np.cos(w * t) + sig * shc)
             else:
-                e = np.exp(sig * t)
-                phi = e * t
-                dphi = e * (1.0 + sig * t)
-        if a0 != 0.0:
-            iphi = (1.0 - dphi - a1 * phi) / a0
-        elif a1 != 0.0:
-            iphi = (t - phi) / a1
-        else:
-            iphi = 0.5 * t * t
-        return phi, dphi, iphi
+                phi, dphi = _oscillatory(np, sig, d, t)
+        return phi, dphi, _integral(a0, a1, t, phi, dphi)
 
     def state(self, x1: float, x2: float, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``(x1(t), x2(t))`` from ``(x1, x2)`` at ``t = 0``."""
@@ -99,25 +105,11 @@ class Flow:
                     shc = math.sinh(st) / s
                     phi = e * shc
                     dphi = e * (math.cosh(st) + sig * shc)
-            elif d < 0.0:
-                w = math.sqrt(-d)
-                e = math.exp(sig * t)
-                shc = math.sin(w * t) / w
-                phi = e * shc
-                dphi = e * (math.cos(w * t) + sig * shc)
             else:
-                e = math.exp(sig * t)
-                phi = e * t
-                dphi = e * (1.0 + sig * t)
+                phi, dphi = _oscillatory(math, sig, d, t)
         except OverflowError:
             return math.inf, math.inf, math.inf
-        if a0 != 0.0:
-            iphi = (1.0 - dphi - a1 * phi) / a0
-        elif a1 != 0.0:
-            iphi = (t - phi) / a1
-        else:
-            iphi = 0.5 * t * t
-        return phi, dphi, iphi
+        return phi, dphi, _integral(a0, a1, t, phi, dphi)
 
     def at(self, x1: float, x2: float, t: float) -> tuple[float, float]:
         """``(x1(t), x2(t))`` at one time ``t`` >= 0 (scalar path of :meth:`state`)."""
