@@ -20,6 +20,7 @@ Switching logics (all decide on the *measured* signal only):
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Literal, Protocol
 
 Signal = Literal["x1", "fc"]
@@ -111,11 +112,12 @@ class _Switched:
     position: PositionPD
     force: ForceLaw
 
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "_laws", (self.position.affine(), self.force.affine()))
+    @cached_property
+    def _laws(self) -> tuple[Affine, Affine]:
+        return (self.position.affine(), self.force.affine())
 
     def law(self, q: int) -> Affine:
-        return self._laws[q]  # type: ignore[attr-defined,no-any-return]
+        return self._laws[q]
 
     def guards(self, q: int) -> tuple[Guard, ...]:
         raise NotImplementedError

@@ -113,11 +113,10 @@ class Scenario:
     def env(self) -> KelvinVoigt:
         return KelvinVoigt(self.environment.ke, self.environment.be, self.plant.contact)  # type: ignore[arg-type]
 
-    def build_controller(self, mass: float | None = None) -> SwitchedController:
-        """The controller object; ``mass`` overrides plant.mass (the arm's apparent mass)."""
+    def build_controller(self) -> SwitchedController:
+        """The controller object of the resolved gains (PD scaled by plant.mass)."""
         c = self.controller
-        m = self.plant.mass if mass is None else mass
-        pos = PositionPD(c.kp, c.kd, float(c.x1d), m)  # type: ignore[arg-type]
+        pos = PositionPD(c.kp, c.kd, float(c.x1d), self.plant.mass)  # type: ignore[arg-type]
         force = ForceLaw(float(c.kf), float(c.fd))  # type: ignore[arg-type]
         if c.law == "hybrid":
             return HybridHysteresis(pos, force, gamma1=float(c.gamma1), gamma2=float(c.gamma2))  # type: ignore[arg-type]
