@@ -115,7 +115,9 @@ def simulate_exact(
     when that is > 0), "diverged" (state beyond 1e9).
     """
     s = _Run(0.0, 0, float(x1), float(x2), int(q), _cell_of(env, x1, x2))
-    trace, jumps, contacts = Trace(), [], []
+    trace = Trace()
+    jumps: list[Jump] = []
+    contacts: list[ContactEvent] = []
     termination, message = "time", ""
 
     def fc_of(cell: int, a: float, b: float) -> float:

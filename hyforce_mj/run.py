@@ -74,7 +74,8 @@ def run_sampled(
     own divergence check) ends the run as "diverged" with its message.
     """
     n = int(round(duration / period))
-    trace, jumps = Trace(), []
+    trace = Trace()
+    jumps: list[Jump] = []
     contacts: list[ContactEvent] = []
     q, j = int(q0), 0
     termination, message = "time", ""
