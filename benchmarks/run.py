@@ -69,7 +69,7 @@ class ArmBench:
 
         self.sc = sc = load(ARM)
         self.plant, self.period = make_plant(sc)
-        self.ctrl = sc.build_controller(mass=self.plant.mass)
+        self.ctrl = sc.build_controller()  # shaped inertia: plant.mass is the scenario's
         self.sensor = Sensor(sc.noise)
         self.run_sampled = run_sampled
         sol = run_sampled(self.plant, self.ctrl, self.sensor, sc.initial.q, settle_s, self.period)
