@@ -1,0 +1,24 @@
+"""The benchmark command runs and prints its JSON contract (no timing is asserted here)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_benchmark_command_prints_the_contract() -> None:
+    r = subprocess.run([sys.executable, "-m", "benchmarks.run", "--json", "--quick", "--reps",
+                        "1", "--only", "arm,reduced"], cwd=ROOT, capture_output=True, text=True,
+                       timeout=600)
+    assert r.returncode == 0, r.stderr[-2000:]
+    d = json.loads(r.stdout)
+    for k in ("arm_step_ratio", "reduced_speedup", "sweep_scaling", "video_fps_ratio",
+              "arm_peak_rss_mb"):
+        assert k in d
+    assert d["arm_step_ratio"] > 1.0 and d["reduced_speedup"] > 0.0
+    # the reduced reference reached the stated accuracy
+    assert d["reduced"]["nominal"]["max_error"] <= 1e-8
