@@ -18,13 +18,14 @@ import hashlib
 import json
 import os
 import sys
+import time
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from multiprocessing import get_context
 from pathlib import Path
 from typing import Any, TypeVar
 
-from .errors import InputError
+from .errors import InputError, RunError
 
 T = TypeVar("T")
 R = TypeVar("R")
@@ -68,6 +69,30 @@ def run_tasks(fn: Callable[[T], R], tasks: Sequence[T], workers: int | None = No
             finally:
                 for f in pending:
                     f.cancel()
+
+
+def run_journaled(fn: Callable[[T], R], todo: Sequence[T], keys: Sequence[str], jr: Journal,
+                  workers: int | None, scheduler: str | None, what: str, unit: str,
+                  total: int, progress: bool) -> float:
+    """Run ``todo`` (``fn`` per task), record each result in ``jr`` under its key as it
+    finishes, with a tqdm bar on stderr; returns the elapsed seconds. A worker's failure is
+    a ``RunError`` (the journal keeps what finished); input errors pass through."""
+    from tqdm import tqdm
+
+    bar = tqdm(total=total, initial=total - len(todo), desc=what, unit=unit, file=sys.stderr,
+               disable=not progress)
+    t0 = time.perf_counter()
+    try:
+        for i, rec in run_tasks(fn, todo, workers, scheduler):
+            jr.add(keys[i], rec)
+            bar.update()
+    except (InputError, RunError):
+        raise
+    except Exception as e:  # noqa: BLE001 - a worker failed; the journal keeps the rest
+        raise RunError(f"{what} {unit} failed: {type(e).__name__}: {e}") from e
+    finally:
+        bar.close()
+    return time.perf_counter() - t0
 
 
 def _start_method() -> str:

@@ -19,15 +19,14 @@ from __future__ import annotations
 import argparse
 import copy
 import sys
-import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from .errors import InputError, RunError
-from .executor import Journal, fingerprint, run_tasks
+from .errors import InputError
+from .executor import Journal, fingerprint, run_journaled
 from .results import atomic_write_text, dumps
 from .scenario import Scenario, from_dict, load
 from .sweep import add_common, floats, laws_arg
@@ -162,22 +161,8 @@ def montecarlo(scenario: Scenario, params: MCParams, out: str | Path,
              for si in range(len(params.sigma)) for i in range(params.runs)]
     with Journal(out, "montecarlo", {"scenario_hash": fingerprint(raw), **asdict(params)}) as jr:
         todo = [t for t in tasks if t.key not in jr]
-        from tqdm import tqdm
-
-        bar = tqdm(total=len(tasks), initial=len(tasks) - len(todo), desc="montecarlo",
-                   unit="run", file=sys.stderr, disable=not progress)
-        t0 = time.perf_counter()
-        try:
-            for i, rec in run_tasks(one_run, todo, workers, scheduler):
-                jr.add(todo[i].key, rec)
-                bar.update()
-        except (InputError, RunError):
-            raise
-        except Exception as e:  # noqa: BLE001 - a worker failed; the journal keeps the rest
-            raise RunError(f"montecarlo run failed: {type(e).__name__}: {e}") from e
-        finally:
-            bar.close()
-        elapsed = time.perf_counter() - t0
+        elapsed = run_journaled(one_run, todo, [t.key for t in todo], jr, workers, scheduler,
+                                "montecarlo", "run", len(tasks), progress)
         csv, md, meta = tables(params, jr.records)
     out = Path(out)
     atomic_write_text(out / "montecarlo.csv", csv)

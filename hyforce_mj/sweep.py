@@ -25,15 +25,14 @@ import argparse
 import copy
 import math
 import sys
-import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from .errors import InputError, RunError
-from .executor import Journal, fingerprint, run_tasks
+from .errors import InputError
+from .executor import Journal, fingerprint, run_journaled
 from .results import atomic_write_text, dumps
 from .scenario import Scenario, from_dict, load
 from .trajectory import BOUNCE_DEFINITION
@@ -268,24 +267,8 @@ def sweep(scenario: Scenario, params: SweepParams, out: str | Path, workers: int
     jparams = {"scenario_hash": fingerprint(raw), **asdict(params)}
     with Journal(out, "sweep", jparams) as jr:
         todo = [c for c in cases if c.key not in jr]
-        from tqdm import tqdm
-
-        bar = tqdm(total=len(cases), initial=len(cases) - len(todo), desc="sweep",
-                   unit="case", file=sys.stderr, disable=not progress)
-        t0 = time.perf_counter()
-        try:
-            for i, rec in run_tasks(boundary, todo, workers, scheduler):
-                jr.add(todo[i].key, rec)
-                bar.update()
-        except RunError:
-            raise
-        except InputError:
-            raise
-        except Exception as e:  # a worker failed: the journal keeps what finished
-            raise RunError(f"sweep case failed: {type(e).__name__}: {e}") from e
-        finally:
-            bar.close()
-        elapsed = time.perf_counter() - t0
+        elapsed = run_journaled(boundary, todo, [c.key for c in todo], jr, workers, scheduler,
+                                "sweep", "case", len(cases), progress)
         csv, md, meta = tables(params, jr.records, raw)
     out = Path(out)
     atomic_write_text(out / "table.csv", csv)
