@@ -278,6 +278,17 @@ def sweep(scenario: Scenario, params: SweepParams, out: str | Path, workers: int
     return meta
 
 
+def _workers(text: str) -> int:
+    """``--workers``: a whole number >= 1 (checked before any output is created)."""
+    try:
+        n = int(text)
+    except ValueError:
+        raise InputError("--workers", f"must be a whole number >= 1, got {text!r}") from None
+    if n < 1:
+        raise InputError("--workers", f"must be >= 1, got {n}")
+    return n
+
+
 def floats(name: str, positive: bool = False):  # noqa: ANN201 - argparse type
     def conv(text: str) -> tuple[float, ...]:
         try:
@@ -306,7 +317,7 @@ def laws_arg(text: str) -> tuple[str, ...]:
 def add_common(p: argparse.ArgumentParser) -> None:
     p.add_argument("scenario", help="scenario TOML file")
     p.add_argument("--out", required=True, help="output folder (journal + tables)")
-    p.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
+    p.add_argument("--workers", type=_workers, default=None, help="processes (default: all cores)")
     p.add_argument("--scheduler", default=None,
                    help="Dask scheduler address, or 'local' for a LocalCluster")
     p.add_argument("--plant", choices=["reduced", "arm"], default=None,
