@@ -43,7 +43,7 @@ def compare(sc: Scenario, window: float = EVENT_WINDOW) -> dict[str, Any]:
 def agreement(red: RunResult, arm: RunResult, window: float = EVENT_WINDOW) -> dict[str, Any]:
     """Metrics of two runs sampled on the same grid."""
     sc = red.scenario
-    fd, ke = float(sc.controller.fd), sc.environment.ke
+    fd, ke = sc.fd, sc.environment.ke
     a, r = arm.solution.data, red.solution.data
     n = min(len(a), len(r))
     a, r = a[:n], r[:n]

@@ -85,7 +85,7 @@ def fig8(sc: Scenario, path: str | Path, kes: tuple[float, ...] = KES) -> tuple[
     ax.set_xlabel(r"$x_1$ penetration [mm]")
     ax.set_ylabel(r"$x_2$ velocity [mm/s]")
     ax.set_title(f"Fig. 8: stiffness ke = {', '.join(f'{k:g}' for k in kes)} N/mm, "
-                 f"fd = {float(sc.controller.fd):g} N")
+                 f"fd = {sc.fd:g} N")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="best")
     fig.tight_layout()

@@ -26,7 +26,7 @@ def design_view(sc: Scenario) -> dict[str, Any]:
     c = sc.controller
     g1 = c.gamma1 if c.gamma1 is not None else (c.gamma if c.gamma is not None else 0.0)
     g2 = c.gamma2 if c.gamma2 is not None else (c.gamma if c.gamma is not None else g1)
-    view = portrait(sc.environment.ke, sc.environment.be, float(c.fd), c.kp, float(c.x1d),
+    view = portrait(sc.environment.ke, sc.environment.be, sc.fd, c.kp, sc.x1d,
                     float(g1), float(g2), c.p1, c.p2, sc.plant.mass)
     view.update(kp=c.kp, kd=c.kd, kf=c.kf, x1d=c.x1d, law=c.law, mode=c.design)
     if sc.design is not None:

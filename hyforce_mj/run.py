@@ -49,8 +49,7 @@ class RunResult:
 def expected_penetration(sc: Scenario) -> float:
     """Scale of the largest penetration a sound run reaches [mm]: the larger of the
     force-loop and set-point equilibria, fd/ke and x1d, and the start's magnitude."""
-    c = sc.controller
-    return max(float(c.fd) / sc.environment.ke, float(c.x1d), abs(sc.initial.x1), 1e-6)
+    return max(sc.fd / sc.environment.ke, sc.x1d, abs(sc.initial.x1), 1e-6)
 
 
 def run_sampled(

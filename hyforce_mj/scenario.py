@@ -110,6 +110,18 @@ class Scenario:
     raw: dict[str, Any] = field(default_factory=dict, repr=False)  #: the parsed document
 
     @property
+    def fd(self) -> float:
+        """The desired contact force [N] (always resolved: required by every law)."""
+        assert self.controller.fd is not None
+        return self.controller.fd
+
+    @property
+    def x1d(self) -> float:
+        """The position set-point [mm] (always resolved: required by every law)."""
+        assert self.controller.x1d is not None
+        return self.controller.x1d
+
+    @property
     def env(self) -> KelvinVoigt:
         return KelvinVoigt(self.environment.ke, self.environment.be, self.plant.contact)  # type: ignore[arg-type]
 

@@ -148,20 +148,24 @@ def boundary(case: Case) -> dict[str, Any]:
                 return []
             raise
 
-    near, far, status = -p.start, None, "bisected"
-    if not clean(near):
+    first = -p.start
+    near: float | None = first
+    far: float | None = None
+    status = "bisected"
+    if not clean(first):
         status, near, far = f"fails_at_start ({runs[0]['termination']}, "\
-                            f"{runs[0]['bounces']} bounces)", None, near
+                            f"{runs[0]['bounces']} bounces)", None, first
     else:
+        last = first  # the farthest clean start so far
         while True:
-            x = max(2.0 * near, -p.cap)
+            x = max(2.0 * last, -p.cap)
             try:
                 ok = clean(x)
             except _Unreachable:
                 status = "beyond_reach"  # no bounce from any start the arm can be placed at
                 break
             if ok:
-                near = x
+                near = last = x
                 if x <= -p.cap:
                     status = "beyond_cap"
                     break

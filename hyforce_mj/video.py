@@ -237,7 +237,7 @@ class Overlay:
     def __init__(self, sc: Scenario, width: int, height: int, duration: float) -> None:
         c = sc.controller
         self.w, self.h, self.duration = width, height, duration
-        self.fd = float(c.fd)
+        self.fd = sc.fd
         g = c.gamma if c.gamma is not None else 0.0
         self.g1 = float(c.gamma1 if c.gamma1 is not None else g)
         self.g2 = float(c.gamma2 if c.gamma2 is not None else g)
@@ -433,7 +433,7 @@ def export(scenario: str | Path | Scenario, out: str | Path, opts: VideoOptions 
         if sc.plant.kind == "arm":
             model = arm_render_model(sc.arm)
             data = mujoco.MjData(model)
-            state = {"k": 0, "sink": None}
+            state = {"k": 0}  # next frame index
 
             def observer(plant: Any, t: float, q: int, y: Any, u: float) -> None:
                 nonlocal sink
@@ -460,7 +460,7 @@ def export(scenario: str | Path | Scenario, out: str | Path, opts: VideoOptions 
                 tk = k / opts.fps
                 i = max(0, int(np.searchsorted(t_col, tk + 1e-12, side="right")) - 1)
                 x1 = float(np.interp(tk, t_col, d[:, 2]))
-                set_reduced_state(model, data, x1, float(d[i, 4]), float(sc.controller.fd), scale)
+                set_reduced_state(model, data, x1, float(d[i, 4]), sc.fd, scale)
                 sink.frame(tk, int(d[i, 6]), float(d[i, 5]))
         assert sink is not None
         while sink.count < n:  # a run that ended early: hold its last frame

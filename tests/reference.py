@@ -60,8 +60,8 @@ def simulate(p: Params, x0: tuple[float, float], q0: int, T: float):
         if p.law == "discontinuous":
             pass  # the contact event is the switch
         else:
-            def force_ev(_t, y, _q=q):
-                F = (p.ke * y[0] + p.be * y[1]) if incontact else 0.0
+            def force_ev(_t, y, _q=q, _c=incontact):
+                F = (p.ke * y[0] + p.be * y[1]) if _c else 0.0
                 return F - (p.gamma2 if _q == 0 else thr_lo)
             force_ev.terminal = True
             force_ev.direction = 1 if q == 0 else -1

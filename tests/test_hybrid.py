@@ -4,14 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from reference import Params, simulate
 from scipy.linalg import expm
 
 from hyforce_mj.contact import KelvinVoigt
 from hyforce_mj.control import Discontinuous, ForceLaw, HybridHysteresis, PositionPD, Threshold
 from hyforce_mj.design import DesignRequest, design
 from hyforce_mj.hybrid import ReducedPlant, simulate_exact
-
-from reference import Params, simulate
 
 
 def _controller(p: Params):

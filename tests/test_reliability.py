@@ -20,8 +20,7 @@ from hypothesis import strategies as st
 
 from hyforce_mj.cli import main
 from hyforce_mj.contact import KelvinVoigt
-from hyforce_mj.control import Discontinuous, ForceLaw, HybridHysteresis, Measurement, PositionPD
-from hyforce_mj.control import Threshold
+from hyforce_mj.control import Discontinuous, ForceLaw, HybridHysteresis, Measurement, PositionPD, Threshold
 from hyforce_mj.errors import InputError
 from hyforce_mj.hybrid import ReducedPlant
 from hyforce_mj.run import run_sampled
