@@ -14,8 +14,6 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
-import numpy as np
-
 from .control import Measurement, SwitchedController
 from .errors import RunError
 from .hybrid import ReducedPlant, simulate_exact
@@ -162,7 +160,7 @@ def run(sc: Scenario, plant_kind: str | None = None, period: float | None = None
         sol = simulate_exact(ctrl, sc.env, sc.plant.mass, sc.initial.x1, sc.initial.x2,
                              sc.initial.q, sc.run.duration, sc.run.output_dt, sc.run.max_jumps,
                              sc.run.chatter_dwell)
-        if sol.termination == "time" and float(np.max(sol.column("x1"))) > limit:
+        if sol.termination == "time" and sol.trace.max_x1 > limit:  # tracked as rows arrive
             sol.termination = "diverged"
             sol.message = f"penetration passed {limit:.6g} mm"
         return RunResult(sc, sol, kind, 0.0)
