@@ -80,12 +80,12 @@ class ArmBench:
         mujoco.mj_copyData(self.snap, self.m, self.d)
         self.u = self.plant._u
         self.substeps = sc.arm.substeps
-        self.contact = self.plant.osc.contact
+        self.contact = self.plant.in_contact
 
     def restore(self) -> None:
         mujoco.mj_copyData(self.d, self.m, self.snap)
         self.plant._u = self.u
-        self.plant.osc.prepare()
+        self.plant.resync()
 
     def floor(self, n: int) -> float:
         """ns per physics step: mj_step2 + mj_step1 + the loop's Pinocchio calls, once each."""
@@ -110,14 +110,28 @@ class ArmBench:
             rnea(pm, pd, qpos, qvel, y)
         return (_ns() - t0) / n
 
-    def loop(self, n: int) -> float:
-        """ns per physics step of the full sampled loop over n physics steps."""
+    def compiled_floor(self, n: int) -> float:
+        """ns per physics step of the same floor run in C++ (no Python call per step)."""
+        self.restore()
+        t0 = _ns()
+        self.plant.native.floor(n)
+        return (_ns() - t0) / n
+
+    def loop(self, n: int, python: bool = False) -> float:
+        """ns per physics step of the full sampled loop over n physics steps (``python``: the
+        reference Python inner loop instead of the compiled step, if the plant has one)."""
         self.restore()
         k = n // self.substeps
-        t0 = _ns()
-        sol = self.run_sampled(self.plant, self.ctrl, self.sensor, self.q, k * self.period,
-                               self.period)
-        el = _ns() - t0
+        nat = self.plant.native
+        if python:
+            self.plant.native = None
+        try:
+            t0 = _ns()
+            sol = self.run_sampled(self.plant, self.ctrl, self.sensor, self.q, k * self.period,
+                                   self.period)
+            el = _ns() - t0
+        finally:
+            self.plant.native = nat
         if sol.termination != "time":
             raise RuntimeError(f"arm benchmark run ended early: {sol.message}")
         return el / (k * self.substeps)
@@ -162,6 +176,12 @@ class ArmBench:
         out["OSC._compute (all)"] = comp
         out["glue: OSC.prepare minus its Pinocchio calls"] = prep - (pin_total - out["pin.rnea(q,v,y)"])
         out["glue: OSC._compute minus rnea"] = comp - out["pin.rnea(q,v,y)"]
+        nat = self.plant.native
+        if nat is not None:
+            self.restore()
+            u, sub = self.u, self.substeps
+            out["native: hy_step per physics step (one call per control period)"] = \
+                t(lambda: nat.step(u, sub)) / sub
         self.restore()
         return out
 
@@ -170,23 +190,43 @@ def bench_arm(reps: int, n: int) -> dict[str, Any]:
     b = ArmBench()
     b.floor(400)
     b.loop(400)  # warm-up
-    ratios, floors, loops = [], [], []
+    native = b.plant.native is not None
+    ratios, floors, loops, py_loops, py_ratios, cfloors, cratios = [], [], [], [], [], [], []
     for _ in range(reps):
         f = b.floor(n)
         lp = b.loop(n)
         floors.append(f / 1e3)
         loops.append(lp / 1e3)
         ratios.append(lp / f)
+        if native:  # the reference Python inner loop, same state, same floor; the C++ floor
+            pl = b.loop(n, python=True)
+            py_loops.append(pl / 1e3)
+            py_ratios.append(pl / f)
+            cf = b.compiled_floor(n)
+            cfloors.append(cf / 1e3)
+            cratios.append(lp / cf)
     prof = b.profile(max(200, n // 4))
     loop_med = statistics.median(loops)
-    prof["glue: rest of ArmPlant.step + run_sampled (per physics step)"] = loop_med - (
+    py_med = statistics.median(py_loops) if native else loop_med
+    prof["glue: rest of ArmPlant.step + run_sampled, python loop (per physics step)"] = py_med - (
         prof["mj_step2+mj_step1"] + prof["OSC.prepare (all)"] + prof["OSC._compute (all)"])
-    return {"arm_step_ratio": stats(ratios), "loop_us_per_physics_step": stats(loops),
-            "floor_us_per_physics_step": stats(floors),
-            "loop_us_per_control_period": stats([x * b.substeps for x in loops]),
-            "floor_us_per_control_period": stats([x * b.substeps for x in floors]),
-            "physics_steps_per_rep": n, "in_contact": b.contact, "profile_us": prof,
-            "target": "<= 1.5"}
+    key = "native: hy_step per physics step (one call per control period)"
+    if key in prof:
+        prof["rest of run_sampled + ArmPlant.step, native loop (per physics step)"] = \
+            loop_med - prof[key]
+    out = {"arm_step_ratio": stats(ratios), "loop_us_per_physics_step": stats(loops),
+           "floor_us_per_physics_step": stats(floors),
+           "loop_us_per_control_period": stats([x * b.substeps for x in loops]),
+           "floor_us_per_control_period": stats([x * b.substeps for x in floors]),
+           "inner_loop": b.plant.inner_loop,
+           "physics_steps_per_rep": n, "in_contact": b.contact, "profile_us": prof,
+           "target": "<= 1.5"}
+    if native:
+        out["compiled_floor_ratio"] = stats(cratios)
+        out["compiled_floor_us_per_physics_step"] = stats(cfloors)
+        out["python_loop_ratio"] = stats(py_ratios)
+        out["python_loop_us_per_physics_step"] = stats(py_loops)
+    return out
 
 
 # ------------------------------------------------------------------------- 2. reduced model
@@ -402,7 +442,13 @@ def table(r: dict[str, Any]) -> str:
         a = r["arm"]
         lines.append(f"| 1. arm step / floor | {_fmt(a['arm_step_ratio'])} | <= 1.5 | loop "
                      f"{_fmt(a['loop_us_per_physics_step'])} µs vs floor "
-                     f"{_fmt(a['floor_us_per_physics_step'])} µs per physics step |")
+                     f"{_fmt(a['floor_us_per_physics_step'])} µs per physics step "
+                     f"({a['inner_loop']} inner loop) |")
+        if "compiled_floor_ratio" in a:
+            lines.append(f"| 1b. arm step / compiled floor | {_fmt(a['compiled_floor_ratio'])} | - | "
+                         f"floor in C++: {_fmt(a['compiled_floor_us_per_physics_step'])} µs |")
+            lines.append(f"| 1c. Python reference loop / floor | {_fmt(a['python_loop_ratio'])} | - |"
+                         f" {_fmt(a['python_loop_us_per_physics_step'])} µs per physics step |")
     if "reduced" in r:
         rd = r["reduced"]
         for k in ("nominal", "stiff_ke500"):

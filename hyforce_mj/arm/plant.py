@@ -16,6 +16,7 @@ import mujoco
 import numpy as np
 import pinocchio as pin
 
+from hyforce_mj.arm import native
 from hyforce_mj.arm.config import ArmConfig
 from hyforce_mj.arm.contact import set_plate_contact
 from hyforce_mj.arm.model import World, build_world
@@ -131,20 +132,48 @@ class ArmPlant:
         # x1 [m] = c - n.p: the per-step divergence bound on n.p
         self._np_min = float(w.plate_normal @ w.plate_point) + w.tip_radius \
             - 0.9 * mm_to_m(config.tip_radius)
-        #: normal force [N] MuJoCo applied during the last physics step (mj_contactForce)
-        self.last_applied_force = 0.0
+        self._applied = 0.0
+        #: the compiled step (hyforce_mj.arm.native), or None: the Python loop below
+        self.native = native.attach(w, self.osc, self._np_min)
+        self.inner_loop = "native" if self.native is not None else "python"
+
+    @property
+    def last_applied_force(self) -> float:
+        """Normal force [N] MuJoCo applied during the last physics step (mj_contactForce)."""
+        if self.native is not None:
+            return float(self.native.out[native.O_F_APPLIED])
+        return self._applied
+
+    @property
+    def in_contact(self) -> bool:
+        """Whether the tip/plate contact row exists at the current state."""
+        if self.native is not None:
+            return bool(self.native.out[native.O_CONTACT])
+        return self.osc.contact
+
+    def resync(self) -> None:
+        """Recompute the inner loop's terms at MuJoCo's current state (after ``mj_step1``),
+        e.g. after the state was restored with ``mj_copyData``."""
+        self.osc.prepare()
+        if self.native is not None:
+            self.native.sync()
 
     # -- normal-direction state -------------------------------------------------------------
     def _x(self) -> tuple[float, float]:
+        if self.native is not None:
+            x1, x2, _ = self.native.normal_state(self._u)
+            return m_to_mm(x1), m_to_mm(x2)
         w, o = self.world, self.osc
         x1 = w.tip_radius - float(w.plate_normal @ (o.p - w.plate_point))
         return m_to_mm(x1), m_to_mm(float(o.e3 @ o.pdot))
 
     def state(self) -> PlantState:
         """t [s], x1 [mm], x2 [mm/s], fc [N] (MuJoCo's contact force at this state, u held)."""
+        if self.native is not None:
+            x1, x2, f = self.native.normal_state(self._u)
+            return PlantState(self.world.mj_data.time, m_to_mm(x1), m_to_mm(x2), f)
         x1, x2 = self._x()
-        f = self.osc.force(self._u)
-        return PlantState(float(self.world.mj_data.time), x1, x2, f)
+        return PlantState(float(self.world.mj_data.time), x1, x2, self.osc.force(self._u))
 
     def step(self, u: float, dt: float) -> None:
         """Hold ``u`` [N] for ``dt`` [s] (a multiple of the timestep); OSC every physics step."""
@@ -156,6 +185,12 @@ class ArmPlant:
             raise RunError(f"non-finite command u={u} at t={self.world.mj_data.time:.6f} s")
         self._u = u = float(u)
         w = self.world
+        if self.native is not None:
+            if self.native.step(u, n):
+                x1, x2 = self._x()
+                raise RunError(f"arm diverged at t={w.mj_data.time:.6f} s, physics step "
+                               f"{int(self.native.out[native.O_STEPS])}: x1={x1} mm, x2={x2} mm/s")
+            return
         m, d, o, lim = w.mj_model, w.mj_data, self.osc, w.tau_limit
         qfrc, ratio, peak = self._qfrc, self._ratio, self._peak
         normal, e6, np_min = w.plate_normal, o.e6, self._np_min
@@ -173,11 +208,11 @@ class ArmPlant:
             step2(m, d)
             if o.contact and d.ncon:
                 fa = float(d.efc_force[o.c_row])  # condim 1: mj_contactForce's normal force
-                self.last_applied_force = fa
+                self._applied = fa
                 if abs(fa - f) > self._f_err:
                     self._f_err = abs(fa - f)
             else:
-                self.last_applied_force = 0.0
+                self._applied = 0.0
             step1(m, d)
             o.prepare()
             self._steps += 1
@@ -190,19 +225,30 @@ class ArmPlant:
 
     def metrics(self) -> dict[str, Any]:
         """Inner-loop quality: drifts, torque use, saturation, apparent masses, force check."""
-        o = self.osc
-        if not o.fresh:
-            o._compute()  # the drifts are gathered per computed state: include the last one
+        o, nat = self.osc, self.native
+        if nat is not None:
+            nat.compute()  # the drifts are gathered per computed state: include the last one
+            out = nat.out
+            drift_t, drift_r, peak = out[native.O_DRIFT_T], out[native.O_DRIFT_R], nat.peak
+            sat, other, steps = (int(out[native.O_SATURATED]), int(out[native.O_OTHER]),
+                                 int(out[native.O_STEPS]))
+            f_err = float(out[native.O_F_ERR])
+        else:
+            if not o.fresh:
+                o._compute()
+            drift_t, drift_r, peak = o.drift_t, o.drift_r, self._peak
+            sat, other, steps, f_err = self._saturated, self._other, self._steps, self._f_err
         return {
-            "max_tangential_drift_mm": m_to_mm(o.drift_t),
-            "max_orientation_drift_rad": o.drift_r,
-            "peak_torque_ratio": self._peak.tolist(),
-            "saturated_steps": self._saturated,
-            "other_constraint_steps": self._other,
-            "physics_steps": self._steps,
+            "max_tangential_drift_mm": m_to_mm(float(drift_t)),
+            "max_orientation_drift_rad": float(drift_r),
+            "peak_torque_ratio": peak.tolist(),
+            "saturated_steps": sat,
+            "other_constraint_steps": other,
+            "physics_steps": steps,
             "natural_mass_kg": self.natural_mass_kg,
             "natural_mass": mass_from_si(self.natural_mass_kg),
             "held_mass_kg": self.held_mass_kg,
             "plant_mass": self.mass,
-            "max_force_prediction_error_n": self._f_err,
+            "max_force_prediction_error_n": f_err,
+            "inner_loop": self.inner_loop,
         }

@@ -1,0 +1,413 @@
+// Compiled physics step of the arm plant: the same operations as hyforce_mj/arm/osc.py
+// (OSC.prepare, OSC._compute, OSC.torque_into) and hyforce_mj/arm/plant.py (ArmPlant.step),
+// in the same order and through the same mju_* routines, with Pinocchio's C++ algorithms
+// instead of its Python bindings. SI units (m, rad, N, N*m, s).
+//
+// Built on first use by hyforce_mj/arm/native/__init__.py against the installed MuJoCo and
+// Pinocchio headers; called through ctypes once per control period (n physics steps).
+// The Python implementation stays the reference: tests/test_arm_native.py holds the two to
+// rounding on M^-1, h, J and on whole runs.
+
+#include <cmath>
+#include <cstring>
+#include <new>
+#include <string>
+#include <vector>
+
+#include <mujoco/mujoco.h>
+
+#include <pinocchio/multibody.hpp>
+#include <pinocchio/algorithm/aba.hpp>
+#include <pinocchio/algorithm/frames.hpp>
+#include <pinocchio/algorithm/jacobian.hpp>
+#include <pinocchio/algorithm/kinematics.hpp>
+#include <pinocchio/algorithm/rnea.hpp>
+#include <pinocchio/spatial.hpp>
+
+namespace hy {
+
+// Joint collection of the supported arms: revolute joints about x, y or z (Mimic is required by
+// Pinocchio's Model/Data code paths). A small variant compiles in ~30 s instead of ~80 s.
+template<typename _Scalar, int _Options>
+struct Joints {
+  typedef _Scalar Scalar;
+  static constexpr int Options = _Options;
+  typedef pinocchio::JointModelRevoluteTpl<Scalar, Options, 0> JointModelRX;
+  typedef pinocchio::JointModelRevoluteTpl<Scalar, Options, 1> JointModelRY;
+  typedef pinocchio::JointModelRevoluteTpl<Scalar, Options, 2> JointModelRZ;
+  typedef pinocchio::JointDataRevoluteTpl<Scalar, Options, 0> JointDataRX;
+  typedef pinocchio::JointDataRevoluteTpl<Scalar, Options, 1> JointDataRY;
+  typedef pinocchio::JointDataRevoluteTpl<Scalar, Options, 2> JointDataRZ;
+  typedef pinocchio::JointModelMimicTpl<Scalar, Options, ::hy::Joints> JointModelMimic;
+  typedef pinocchio::JointDataMimicTpl<Scalar, Options, ::hy::Joints> JointDataMimic;
+  typedef boost::variant<JointModelRX, JointModelRY, JointModelRZ,
+                         boost::recursive_wrapper<JointModelMimic>> JointModelVariant;
+  typedef boost::variant<JointDataRX, JointDataRY, JointDataRZ,
+                         boost::recursive_wrapper<JointDataMimic>> JointDataVariant;
+};
+
+typedef pinocchio::ModelTpl<double, 0, Joints> Model;
+typedef pinocchio::DataTpl<double, 0, Joints> Data;
+typedef Eigen::Matrix<double, 6, Eigen::Dynamic> Matrix6x;
+typedef Eigen::Map<Eigen::VectorXd> VMap;
+typedef Eigen::Matrix<double, 3, 3, Eigen::RowMajor> Matrix3r;
+
+// Layout of the output buffer shared with Python (keep in sync with native/__init__.py).
+enum Out {
+  O_P = 0,         // tip position p [m] (3)
+  O_TWIST = 3,     // J v [m/s, rad/s] (6)
+  O_CONTACT = 9,   // 1 if the tip/plate contact row exists
+  O_AREF = 10,     // a_ref of the contact row
+  O_G0 = 11,       // f = max(0, (aref - g0 - gu u) / denom)
+  O_GU = 12,
+  O_DENOM = 13,
+  O_X1 = 14,       // penetration r - n.(p - p_s) [m]
+  O_X2 = 15,       // its rate e3.p' [m/s]
+  O_DRIFT_T = 16,  // largest |p_t (p - p_ref)| [m]
+  O_DRIFT_R = 17,  // largest |log3(R R_ref^T)| [rad]
+  O_F_ERR = 18,    // largest |f_applied - f_predicted| [N]
+  O_F_APPLIED = 19,
+  O_SATURATED = 20,
+  O_OTHER = 21,
+  O_STEPS = 22,
+  O_PEAK = 23,     // running max of |tau| / tau_limit (nv)
+};
+
+struct Step {
+  const mjModel* m;
+  mjData* d;
+  int nv;
+  Model pm;
+  Data* pd = nullptr;
+  pinocchio::FrameIndex fid = 0;
+  bool shaped = true, redundant = false, drift_on = false, fresh = false;
+  double kq = 0, dq = 0;
+  double e6[6], e6m[6], p_t[9], gain[72];
+  double p_ref[3], r_ref[9], normal[3], plate_point[3], np_min = 0, tip_radius = 0;
+  std::vector<double> q_post, lim, q, v, y, zero, jac, minv, jm, jc, mjc, base, tau_u, tau_s, ratio;
+  double jdv[6], z[12], rerr[9], rot[9], c0[6], jy[6], lam[36], x0[6], x1[6], b[6];
+  Matrix6x J;
+  bool contact = false, other = false;
+  int c_row = 0;
+  double aref = 0, r_c = 0, g0 = 0, gu = 0, denom = 0;
+  double* out = nullptr;
+
+  // OSC.prepare: Pinocchio terms at MuJoCo's (q, v) and the contact row (after mj_step1).
+  void prepare() {
+    const int n = nv;
+    std::memcpy(q.data(), d->qpos, sizeof(double) * n);
+    std::memcpy(v.data(), d->qvel, sizeof(double) * n);
+    VMap qm(q.data(), n), vm(v.data(), n), zm(zero.data(), n);
+    pinocchio::forwardKinematics(pm, *pd, qm, vm, zm);
+    pinocchio::computeJointJacobians(pm, *pd);
+    J.setZero();
+    pinocchio::getFrameJacobian(pm, *pd, fid, pinocchio::LOCAL_WORLD_ALIGNED, J);
+    for (int r = 0; r < 6; ++r)
+      for (int c = 0; c < n; ++c) jac[r * n + c] = J(r, c);
+    const pinocchio::Motion a =
+        pinocchio::getFrameClassicalAcceleration(pm, *pd, fid, pinocchio::LOCAL_WORLD_ALIGNED);
+    for (int i = 0; i < 3; ++i) {
+      jdv[i] = a.linear()[i];
+      jdv[3 + i] = a.angular()[i];
+    }
+    const pinocchio::SE3& omf = pinocchio::updateFramePlacement(pm, *pd, fid);
+    for (int i = 0; i < 3; ++i) {
+      out[O_P + i] = omf.translation()[i];
+      for (int j = 0; j < 3; ++j) rot[3 * i + j] = omf.rotation()(i, j);
+    }
+    pinocchio::computeMinverse(pm, *pd, qm);
+    for (int r = 0; r < n; ++r)  // the upper triangle is computed; mirror it as the binding does
+      for (int c = 0; c < n; ++c) minv[r * n + c] = c >= r ? pd->Minv(r, c) : pd->Minv(c, r);
+    double* twist = out + O_TWIST;
+    mju_mulMatVec(twist, jac.data(), v.data(), 6, n);
+    double rel[3];
+    mju_sub(rel, out + O_P, plate_point, 3);
+    out[O_X1] = tip_radius - mju_dot(normal, rel, 3);
+    out[O_X2] = mju_dot(e6, twist, 3);
+    fresh = false;
+    const int nefc = d->nefc;
+    contact = d->ncon > 0 && nefc > 0;
+    other = nefc > (contact ? 1 : 0);
+    if (contact) {
+      const int i = c_row = other ? d->contact[0].efc_address : nefc - 1;
+      std::memcpy(jc.data(), d->efc_J + static_cast<size_t>(i) * n, sizeof(double) * n);
+      aref = d->efc_aref[i];
+      r_c = d->efc_R[i];
+    }
+    out[O_CONTACT] = contact ? 1.0 : 0.0;
+    out[O_AREF] = aref;
+  }
+
+  // OSC._compute: base, tau_u, tau_s and g0, gu, denom.
+  void compute() {
+    const int n = nv;
+    VMap qm(q.data(), n), vm(v.data(), n), ym(y.data(), n);
+    const double* hy;
+    if (redundant) {
+      mju_sub(y.data(), q_post.data(), q.data(), n);
+      mju_scl(y.data(), y.data(), kq, n);
+      mju_addToScl(y.data(), v.data(), -dq, n);
+      hy = pinocchio::rnea(pm, *pd, qm, vm, ym).data();  // h + M y
+    } else {
+      hy = pinocchio::nonLinearEffects(pm, *pd, qm, vm).data();
+    }
+    double* ep = z;
+    double* er = z + 3;
+    std::memcpy(z + 6, out + O_TWIST, sizeof(double) * 6);
+    mju_sub(ep, out + O_P, p_ref, 3);
+    mju_mulMatMatT(rerr, rot, r_ref, 3, 3, 3);
+    const Eigen::Matrix3d re = Eigen::Map<const Matrix3r>(rerr);
+    const Eigen::Vector3d w = pinocchio::log3(re);
+    er[0] = w[0], er[1] = w[1], er[2] = w[2];
+    mju_mulMatVec(c0, gain, z, 6, 12);
+    mju_subFrom(c0, jdv, 6);
+    if (redundant) {
+      mju_mulMatVec(jy, jac.data(), y.data(), 6, n);
+      mju_subFrom(c0, jy, 6);
+    }
+    mju_mulMatMat(jm.data(), jac.data(), minv.data(), 6, n, n);
+    mju_mulMatMatT(lam, jm.data(), jac.data(), 6, n, 6);
+    mju_cholFactor(lam, 6, 0.0);
+    mju_cholSolve(x0, lam, c0, 6);
+    mju_mulMatTVec(base.data(), jac.data(), x0, 6, n);
+    mju_addTo(base.data(), hy, n);
+    if (shaped) {
+      mju_cholSolve(x1, lam, e6m, 6);
+      mju_mulMatTVec(tau_u.data(), jac.data(), x1, 6, n);
+    } else {
+      mju_mulMatTVec(tau_u.data(), jac.data(), e6, 6, n);
+    }
+    if (contact) {
+      mju_mulMatVec(b, jm.data(), jc.data(), 6, n);
+      const double g = mju_dot(b, x0, 6);
+      g0 = redundant ? g + mju_dot(jc.data(), y.data(), n) : g;
+      if (shaped) {
+        gu = mju_dot(b, x1, 6);
+        mju_add(tau_s.data(), tau_u.data(), jc.data(), n);
+        denom = r_c - gu;
+      } else {
+        gu = mju_dot(b, e6, 6);
+        mju_mulMatVec(mjc.data(), minv.data(), jc.data(), n, n);
+        denom = mju_dot(mjc.data(), jc.data(), n) + r_c;
+      }
+    }
+    out[O_G0] = g0;
+    out[O_GU] = gu;
+    out[O_DENOM] = denom;
+    if (drift_on) {
+      double et[3];
+      for (int i = 0; i < 3; ++i)
+        et[i] = p_t[3 * i] * ep[0] + p_t[3 * i + 1] * ep[1] + p_t[3 * i + 2] * ep[2];
+      const double dt = std::sqrt(mju_dot(et, et, 3));
+      const double dr = mju_norm(er, 3);
+      if (dt > out[O_DRIFT_T]) out[O_DRIFT_T] = dt;
+      if (dr > out[O_DRIFT_R]) out[O_DRIFT_R] = dr;
+    }
+    fresh = true;
+  }
+
+  // OSC.torque_into: joint torques for command u into qfrc_applied; returns the predicted f.
+  double torque(double u) {
+    if (!fresh) compute();
+    double* qfrc = d->qfrc_applied;
+    mju_addScl(qfrc, base.data(), tau_u.data(), u, nv);
+    if (!contact) return 0.0;
+    const double fr = (aref - g0 - gu * u) / denom;
+    const double f = fr > 0.0 ? fr : 0.0;  // Python's max(0.0, fr), NaN -> 0
+    if (shaped && f != 0.0) mju_addToScl(qfrc, tau_s.data(), -f, nv);
+    return f;
+  }
+
+  // ArmPlant.step: n physics steps under command u. Returns 0, or 1 if the arm diverged.
+  int step(double u, int n) {
+    double* qfrc = d->qfrc_applied;
+    double* peak = out + O_PEAK;
+    for (int k = 0; k < n; ++k) {
+      const double f = torque(u);
+      double worst = -1.0;
+      for (int i = 0; i < nv; ++i) {
+        const double r = std::fabs(qfrc[i]) / lim[i];
+        ratio[i] = r;
+        if (r > peak[i] || std::isnan(r)) peak[i] = r;  // np.maximum: NaN propagates
+        if (r > worst) worst = r;
+      }
+      if (worst > 1.0) {
+        out[O_SATURATED] += 1.0;
+        for (int i = 0; i < nv; ++i)
+          qfrc[i] = qfrc[i] < -lim[i] ? -lim[i] : (qfrc[i] > lim[i] ? lim[i] : qfrc[i]);
+      }
+      if (other) out[O_OTHER] += 1.0;
+      mj_step2(m, d);
+      if (contact && d->ncon) {
+        const double fa = d->efc_force[c_row];
+        out[O_F_APPLIED] = fa;
+        if (std::fabs(fa - f) > out[O_F_ERR]) out[O_F_ERR] = std::fabs(fa - f);
+      } else {
+        out[O_F_APPLIED] = 0.0;
+      }
+      mj_step1(m, d);
+      prepare();
+      out[O_STEPS] += 1.0;
+      const double n_p = mju_dot(normal, out + O_P, 3);
+      const double x2 = mju_dot(e6, out + O_TWIST, 6);
+      if (!(n_p >= np_min && std::isfinite(n_p) && std::isfinite(x2))) return 1;
+      compute();
+    }
+    return 0;
+  }
+};
+
+}  // namespace hy
+
+extern "C" {
+
+#define HY_API __attribute__((visibility("default")))
+
+// Joint i (1-based in Pinocchio) of `nj`: parent[i-1], axis[i-1] (0, 1, 2: revolute x, y, z),
+// placement[12*(i-1)]: rotation (row-major 3x3) then translation, inertia[13*(i-1)]: mass,
+// lever (3), rotational inertia about the lever (row-major 3x3).
+// frame: parent joint, placement (12). gravity (3). Config: shaped, redundant, kq, dq, e6 (6),
+// e6m (6), p_t (9), gain (6x12), p_ref (3), r_ref (9), q_post (nv), lim (nv), normal (3), np_min,
+// plate_point (3), tip_radius [m].
+HY_API void* hy_create(const mjModel* m, mjData* d, int nj, const int* parent, const int* axis,
+                const double* placement, const double* inertia, int frame_parent,
+                const double* frame_placement, const double* gravity, int shaped, int redundant,
+                double kq, double dq, const double* e6, const double* e6m, const double* p_t,
+                const double* gain, const double* p_ref, const double* r_ref,
+                const double* q_post, const double* lim, const double* normal, double np_min,
+                const double* plate_point, double tip_radius, double* out) {
+  try {
+    hy::Step* s = new hy::Step();
+    s->m = m;
+    s->d = d;
+    typedef hy::Joints<double, 0> JC;
+    for (int i = 0; i < nj; ++i) {
+      const double* P = placement + 12 * i;
+      Eigen::Matrix3d R;
+      R << P[0], P[1], P[2], P[3], P[4], P[5], P[6], P[7], P[8];
+      const pinocchio::SE3 M(R, Eigen::Vector3d(P[9], P[10], P[11]));
+      const std::string name = "j" + std::to_string(i + 1);
+      pinocchio::JointIndex id;
+      if (axis[i] == 0) id = s->pm.addJoint(parent[i], JC::JointModelRX(), M, name);
+      else if (axis[i] == 1) id = s->pm.addJoint(parent[i], JC::JointModelRY(), M, name);
+      else if (axis[i] == 2) id = s->pm.addJoint(parent[i], JC::JointModelRZ(), M, name);
+      else { delete s; return nullptr; }
+      const double* I = inertia + 13 * i;
+      Eigen::Matrix3d S;
+      S << I[4], I[5], I[6], I[7], I[8], I[9], I[10], I[11], I[12];
+      s->pm.inertias[id] =
+          pinocchio::Inertia(I[0], Eigen::Vector3d(I[1], I[2], I[3]), pinocchio::Symmetric3(S));
+    }
+    s->pm.gravity.linear(Eigen::Vector3d(gravity[0], gravity[1], gravity[2]));
+    s->pm.gravity.angular(Eigen::Vector3d::Zero());
+    {
+      const double* P = frame_placement;
+      Eigen::Matrix3d R;
+      R << P[0], P[1], P[2], P[3], P[4], P[5], P[6], P[7], P[8];
+      const pinocchio::SE3 M(R, Eigen::Vector3d(P[9], P[10], P[11]));
+      s->fid = s->pm.addFrame(pinocchio::Frame("tip", frame_parent, 0, M, pinocchio::OP_FRAME));
+    }
+    const int n = s->nv = s->pm.nv;
+    if (n != m->nv) { delete s; return nullptr; }
+    s->pd = new hy::Data(s->pm);
+    s->shaped = shaped != 0;
+    s->redundant = redundant != 0;
+    s->kq = kq;
+    s->dq = dq;
+    std::memcpy(s->e6, e6, sizeof(double) * 6);
+    std::memcpy(s->e6m, e6m, sizeof(double) * 6);
+    std::memcpy(s->p_t, p_t, sizeof(double) * 9);
+    std::memcpy(s->gain, gain, sizeof(double) * 72);
+    std::memcpy(s->p_ref, p_ref, sizeof(double) * 3);
+    std::memcpy(s->r_ref, r_ref, sizeof(double) * 9);
+    std::memcpy(s->normal, normal, sizeof(double) * 3);
+    s->np_min = np_min;
+    std::memcpy(s->plate_point, plate_point, sizeof(double) * 3);
+    s->tip_radius = tip_radius;
+    s->q_post.assign(q_post, q_post + n);
+    s->lim.assign(lim, lim + n);
+    for (auto* vec : {&s->q, &s->v, &s->y, &s->zero, &s->jc, &s->mjc, &s->base, &s->tau_u,
+                      &s->tau_s, &s->ratio})
+      vec->assign(n, 0.0);
+    s->jac.assign(6 * n, 0.0);
+    s->jm.assign(6 * n, 0.0);
+    s->minv.assign(n * n, 0.0);
+    s->J = hy::Matrix6x::Zero(6, n);
+    s->out = out;
+    s->drift_on = true;
+    return s;
+  } catch (...) {
+    return nullptr;
+  }
+}
+
+HY_API void hy_destroy(void* h) {
+  hy::Step* s = static_cast<hy::Step*>(h);
+  if (s) delete s->pd;
+  delete s;
+}
+
+// prepare() + compute() at MuJoCo's current state (after mj_step1), e.g. after a restore.
+HY_API void hy_sync(void* h) {
+  hy::Step* s = static_cast<hy::Step*>(h);
+  s->prepare();
+  s->compute();
+}
+
+// compute() if the current state has not been computed (the state after a divergence).
+HY_API void hy_compute(void* h) {
+  hy::Step* s = static_cast<hy::Step*>(h);
+  if (!s->fresh) s->compute();
+}
+
+HY_API int hy_step(void* h, double u, int n) { return static_cast<hy::Step*>(h)->step(u, n); }
+
+// The compiled floor of the benchmark: n x (mj_step2, mj_step1 and exactly the Pinocchio calls
+// of prepare() + compute(), once each), without the OSC algebra. Leaves qfrc_applied as it is.
+HY_API void hy_floor(void* h, int n) {
+  hy::Step* s = static_cast<hy::Step*>(h);
+  const int nv = s->nv;
+  hy::Data& pd = *s->pd;
+  for (int k = 0; k < n; ++k) {
+    mj_step2(s->m, s->d);
+    mj_step1(s->m, s->d);
+    std::memcpy(s->q.data(), s->d->qpos, sizeof(double) * nv);
+    std::memcpy(s->v.data(), s->d->qvel, sizeof(double) * nv);
+    hy::VMap qm(s->q.data(), nv), vm(s->v.data(), nv), zm(s->zero.data(), nv);
+    pinocchio::forwardKinematics(s->pm, pd, qm, vm, zm);
+    pinocchio::computeJointJacobians(s->pm, pd);
+    pinocchio::getFrameJacobian(s->pm, pd, s->fid, pinocchio::LOCAL_WORLD_ALIGNED, s->J);
+    pinocchio::getFrameClassicalAcceleration(s->pm, pd, s->fid, pinocchio::LOCAL_WORLD_ALIGNED);
+    pinocchio::updateFramePlacement(s->pm, pd, s->fid);
+    pinocchio::computeMinverse(s->pm, pd, qm);
+    pinocchio::rnea(s->pm, pd, qm, vm, zm);
+  }
+}
+
+// Pinocchio terms at (q, v) for the parity tests: M^-1 (nv x nv, row-major), h = C v + g (nv),
+// the tip Jacobian (6 x nv, row-major, LOCAL_WORLD_ALIGNED) and its placement (R row-major, p).
+HY_API void hy_terms(void* h, const double* q, const double* v, double* minv, double* bias,
+              double* jac, double* pose) {
+  hy::Step* s = static_cast<hy::Step*>(h);
+  const int n = s->nv;
+  Eigen::Map<const Eigen::VectorXd> qm(q, n), vm(v, n);
+  Eigen::VectorXd zero = Eigen::VectorXd::Zero(n);
+  pinocchio::forwardKinematics(s->pm, *s->pd, qm, vm, zero);
+  pinocchio::computeJointJacobians(s->pm, *s->pd);
+  hy::Matrix6x J = hy::Matrix6x::Zero(6, n);
+  pinocchio::getFrameJacobian(s->pm, *s->pd, s->fid, pinocchio::LOCAL_WORLD_ALIGNED, J);
+  const pinocchio::SE3& omf = pinocchio::updateFramePlacement(s->pm, *s->pd, s->fid);
+  for (int r = 0; r < 6; ++r)
+    for (int c = 0; c < n; ++c) jac[r * n + c] = J(r, c);
+  for (int i = 0; i < 3; ++i) {
+    pose[9 + i] = omf.translation()[i];
+    for (int j = 0; j < 3; ++j) pose[3 * i + j] = omf.rotation()(i, j);
+  }
+  pinocchio::computeMinverse(s->pm, *s->pd, qm);
+  for (int r = 0; r < n; ++r)
+    for (int c = 0; c < n; ++c) minv[r * n + c] = c >= r ? s->pd->Minv(r, c) : s->pd->Minv(c, r);
+  const Eigen::VectorXd& nle = pinocchio::nonLinearEffects(s->pm, *s->pd, qm, vm);
+  for (int i = 0; i < n; ++i) bias[i] = nle[i];
+}
+
+}  // extern "C"

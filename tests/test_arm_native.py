@@ -1,0 +1,159 @@
+"""The compiled arm step (hyforce_mj.arm.native) against the Python reference loop.
+
+The native step must build on a machine like CI's (g++ and the wheels' headers): these tests
+fail, not skip, when it does not, unless ``HYFORCE_NATIVE=0`` asks for the Python loop.
+"""
+
+from __future__ import annotations
+
+import os
+import stat
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from hyforce_mj.arm import native
+from hyforce_mj.arm.config import ArmConfig
+from hyforce_mj.arm.plant import ArmPlant
+from hyforce_mj.errors import RunError
+from hyforce_mj.run import run
+from hyforce_mj.scenario import load
+
+ROOT = Path(__file__).resolve().parents[1]
+pytestmark = pytest.mark.skipif(native.mode() == "0", reason="HYFORCE_NATIVE=0")
+
+
+def _rel(a: np.ndarray, b: np.ndarray) -> float:
+    return float(np.max(np.abs(a - b)) / max(np.max(np.abs(b)), 1e-12))
+
+
+@pytest.mark.parametrize("robot", ["panda", "ur5"])
+def test_native_pinocchio_terms_match_python(robot: str) -> None:
+    """The C++ model rebuilt from the Python one: M^-1, h, J, pose equal to ~1e-15."""
+    p = ArmPlant(ArmConfig(robot=robot), ke=10.0, be=0.3)
+    assert p.native is not None and p.inner_loop == "native"
+    w = p.world
+    pm, pd = w.pin_model, w.pin_data
+    rng = np.random.default_rng(3)
+    lo, hi = np.maximum(w.q_lower, -np.pi), np.minimum(w.q_upper, np.pi)
+    worst = dict.fromkeys(("minv", "bias", "jac", "pose"), 0.0)
+    for _ in range(50):
+        q, v = rng.uniform(lo, hi), rng.normal(scale=1.5, size=w.nv)
+        t = p.native.terms(q, v)
+        minv = pin.computeMinverse(pm, pd, q)
+        bias = pin.nonLinearEffects(pm, pd, q, v)
+        jac = pin.computeFrameJacobian(pm, pd, q, w.tip_frame, pin.LOCAL_WORLD_ALIGNED)
+        pin.framesForwardKinematics(pm, pd, q)
+        omf = pd.oMf[w.tip_frame]
+        pose = np.concatenate([omf.rotation.ravel(), omf.translation])
+        for k, ref in (("minv", minv), ("bias", bias), ("jac", jac), ("pose", pose)):
+            worst[k] = max(worst[k], _rel(t[k], ref))
+    assert max(worst.values()) < 1e-13, worst
+
+
+@pytest.mark.parametrize("name", ["arm_nominal", "arm_ur5", "arm_tilted", "arm_natural_mass"])
+def test_native_run_matches_python_loop(name: str, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Whole runs (3 s: approach, impact, switch, regulation) on both inner loops."""
+    sc = load(ROOT / "scenarios" / f"{name}.toml").with_values(run={"duration": 3.0})
+    out = {}
+    for mode in ("0", "1"):
+        monkeypatch.setenv("HYFORCE_NATIVE", mode)
+        out[mode] = run(sc)
+    py, nat = out["0"], out["1"]
+    assert py.summary()["inner_loop"] == "python" and nat.summary()["inner_loop"] == "native"
+    a, b = py.solution.trace.array(), nat.solution.trace.array()
+    assert a.shape == b.shape
+    assert [(j.t, j.q_from, j.q_to) for j in py.solution.jumps] == \
+        [(j.t, j.q_from, j.q_to) for j in nat.solution.jumps]
+    assert len(py.solution.jumps) >= 1
+    x1_scale = max(np.abs(a[:, 2]).max(), 1e-3)
+    assert np.abs(a[:, 2] - b[:, 2]).max() < 1e-9 * x1_scale  # x1 [mm]
+    assert np.abs(a[:, 3] - b[:, 3]).max() < 1e-8 * max(np.abs(a[:, 3]).max(), 1.0)  # x2
+    assert np.abs(a[:, 4] - b[:, 4]).max() < 1e-8 * max(np.abs(a[:, 4]).max(), 1.0)  # fc [N]
+    sa, sb = py.summary(), nat.summary()
+    for key in ("physics_steps", "saturated_steps", "other_constraint_steps"):
+        assert sa[key] == sb[key], key
+    for key in ("max_tangential_drift_mm", "max_force_prediction_error_n", "final_force"):
+        assert sb[key] == pytest.approx(sa[key], rel=1e-6, abs=1e-12), key
+    assert np.allclose(sb["peak_torque_ratio"], sa["peak_torque_ratio"], rtol=1e-9, atol=1e-15)
+
+
+def test_native_divergence_raises_run_error() -> None:
+    p = ArmPlant(ArmConfig(), ke=1.0, be=0.0, mass=1.0, x1=-1.0)
+    assert p.native is not None
+    with pytest.raises(RunError, match=r"diverged at t=\d+\.\d+ s, physics step \d+"):
+        for _ in range(3000):
+            p.step(1e4, 1e-3)
+    assert p.metrics()["physics_steps"] > 0
+
+
+def test_native_calibration_reads_applied_force() -> None:
+    """calibrate() reads last_applied_force each physics step: same fit on both loops."""
+    from hyforce_mj.arm.contact import calibrate
+
+    res = {}
+    for mode in ("0", "1"):
+        os.environ["HYFORCE_NATIVE"] = mode
+        try:
+            res[mode] = calibrate("panda", ke=10.0, be=0.3)
+        finally:
+            os.environ.pop("HYFORCE_NATIVE", None)
+    assert res["1"].ke_identified == pytest.approx(res["0"].ke_identified, rel=1e-9)
+    assert res["1"].be_identified == pytest.approx(res["0"].be_identified, rel=1e-7)
+    assert res["1"].ke_error < 1e-3
+
+
+def _fake_compiler(tmp_path: Path) -> Path:
+    """A 'compiler' that sleeps, then writes its -o file: tests the lock and the atomic move."""
+    script = tmp_path / "fakecxx"
+    script.write_text(textwrap.dedent("""\
+        #!/bin/sh
+        if [ "$1" = "--version" ]; then echo fakecxx 1.0; exit 0; fi
+        echo run >> "$(dirname "$0")/calls"
+        sleep 1
+        while [ "$#" -gt 0 ]; do if [ "$1" = "-o" ]; then shift; echo lib > "$1"; fi; shift; done
+        """))
+    script.chmod(script.stat().st_mode | stat.S_IEXEC)
+    return script
+
+
+def test_build_is_locked_and_atomic(tmp_path: Path) -> None:
+    """Two processes building at once compile once; the cached file is whole."""
+    cxx = _fake_compiler(tmp_path)
+    env = dict(os.environ, CXX=str(cxx), HYFORCE_CACHE=str(tmp_path / "cache"))
+    code = "from hyforce_mj.arm import native; print(native.build(quiet=True))"
+    procs = [subprocess.Popen([sys.executable, "-c", code], env=env, stdout=subprocess.PIPE,
+                              text=True) for _ in range(2)]
+    paths = {p.communicate(timeout=120)[0].strip() for p in procs}
+    assert all(p.returncode == 0 for p in procs)
+    assert len(paths) == 1
+    (path,) = paths
+    assert Path(path).read_text() == "lib\n"
+    assert (tmp_path / "calls").read_text().count("run") == 1
+    assert not list((tmp_path / "cache").glob("*.tmp"))
+
+
+def test_unavailable_compiler_falls_back_or_fails(tmp_path: Path,
+                                                  monkeypatch: pytest.MonkeyPatch) -> None:
+    """auto: the Python loop with one warning; HYFORCE_NATIVE=1: a clear error."""
+    bad = tmp_path / "badcxx"
+    bad.write_text("#!/bin/sh\nif [ \"$1\" = --version ]; then echo bad; exit 0; fi\n"
+                   "echo 'x.cpp:1:1: error: nothing works' >&2; exit 1\n")
+    bad.chmod(0o755)
+    monkeypatch.setenv("CXX", str(bad))
+    monkeypatch.setenv("HYFORCE_CACHE", str(tmp_path / "cache"))
+    monkeypatch.setattr(native, "_LIB", None)
+    monkeypatch.setattr(native, "_WARNED", False)
+    monkeypatch.setenv("HYFORCE_NATIVE", "1")
+    with pytest.raises(native.NativeUnavailable, match="compilation failed: .*nothing works"):
+        ArmPlant(ArmConfig(), ke=10.0, be=0.3)
+    monkeypatch.setenv("HYFORCE_NATIVE", "auto")
+    p = ArmPlant(ArmConfig(), ke=10.0, be=0.3)
+    assert p.native is None and p.inner_loop == "python"
+    p.step(0.0, 1e-3)
+    assert not list((tmp_path / "cache").glob("*.so"))
