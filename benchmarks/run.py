@@ -366,6 +366,13 @@ def _child_rss(duration: float) -> tuple[float, float]:
 
 def bench_memory(reps: int, quick: bool) -> dict[str, Any]:
     long_s, short_s = (20.0, 5.0) if quick else (60.0, 15.0)
+    from hyforce_mj.arm import native
+
+    if native.mode() != "0":
+        try:
+            native.build()  # a first-use compile must not land in the children's RSS
+        except native.NativeUnavailable:
+            pass
     longs, shorts, walls = [], [], []
     for _ in range(reps):
         a, w = _child_rss(long_s)

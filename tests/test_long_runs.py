@@ -10,6 +10,7 @@ import tomllib
 from pathlib import Path
 
 import psutil
+import pytest
 import tomli_w
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -22,6 +23,15 @@ def _scenario(tmp: Path, name: str, src: str, **sections: dict) -> Path:
     p = tmp / f"{name}.toml"
     p.write_text(tomli_w.dumps(doc))
     return p
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _native_built() -> None:
+    """Build the compiled arm step first: a first-use compile (g++) is not the run's memory."""
+    from hyforce_mj.arm import native
+
+    if native.mode() != "0":
+        native.build()
 
 
 def _peak_rss_mb(cmds: list[list[str]]) -> list[float]:

@@ -21,7 +21,6 @@ warning), ``0`` (always Python), ``1`` (native or an error).
 from __future__ import annotations
 
 import ctypes
-import fcntl
 import hashlib
 import os
 import shutil
@@ -112,10 +111,18 @@ def library_path() -> Path:
 
 def build(quiet: bool = False) -> Path:
     """Compile (once, under a file lock) and return the library's path."""
+    try:
+        import fcntl
+    except ImportError:
+        raise NativeUnavailable("needs a POSIX system (fcntl)") from None
     path = library_path()
     if path.is_file():
         return path
-    path.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise NativeUnavailable(f"cache folder {path.parent} not writable ({e}); "
+                                "set HYFORCE_CACHE") from None
     with open(path.with_suffix(".lock"), "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)
         if path.is_file():  # built by a concurrent process meanwhile
