@@ -157,3 +157,18 @@ def test_unavailable_compiler_falls_back_or_fails(tmp_path: Path,
     assert p.native is None and p.inner_loop == "python"
     p.step(0.0, 1e-3)
     assert not list((tmp_path / "cache").glob("*.so"))
+
+
+def test_bad_native_mode_is_refused(monkeypatch: pytest.MonkeyPatch, tmp_path: Path,
+                                    capsys: pytest.CaptureFixture[str]) -> None:
+    from hyforce_mj.cli import main
+    from hyforce_mj.errors import InputError
+
+    monkeypatch.setenv("HYFORCE_NATIVE", "fast")
+    with pytest.raises(InputError, match="HYFORCE_NATIVE"):
+        native.mode()
+    out = tmp_path / "o"
+    assert main(["run", str(ROOT / "scenarios" / "arm_nominal.toml"), "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "HYFORCE_NATIVE" in err[0] and "Traceback" not in err[0]
+    assert not out.exists()

@@ -35,6 +35,8 @@ import mujoco
 import numpy as np
 import pinocchio as pin
 
+from hyforce_mj.errors import InputError
+
 SOURCE = Path(__file__).with_name("hystep.cpp")
 DEFINES = ("-DNDEBUG", "-DBOOST_MPL_LIMIT_LIST_SIZE=30", "-DBOOST_MPL_LIMIT_VECTOR_SIZE=30",
            "-DBOOST_MPL_CFG_NO_PREPROCESSED_HEADERS", "-DBOOST_FUSION_INVOKE_MAX_ARITY=12")
@@ -52,9 +54,14 @@ class NativeUnavailable(RuntimeError):
 
 
 def mode() -> str:
-    """``HYFORCE_NATIVE``: "auto", "0" or "1"."""
-    v = os.environ.get("HYFORCE_NATIVE", "auto").strip().lower()
-    return {"": "auto", "off": "0", "false": "0", "on": "1", "true": "1"}.get(v, v)
+    """``HYFORCE_NATIVE``: "auto", "0" or "1" (also off/false/no, on/true/yes)."""
+    raw = os.environ.get("HYFORCE_NATIVE", "auto")
+    v = raw.strip().lower()
+    v = {"": "auto", "off": "0", "false": "0", "no": "0", "on": "1", "true": "1",
+         "yes": "1"}.get(v, v)
+    if v not in ("auto", "0", "1"):
+        raise InputError("HYFORCE_NATIVE", f"must be auto, 0 or 1, got {raw!r}")
+    return v
 
 
 def _prefix() -> Path:
