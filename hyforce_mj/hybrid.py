@@ -5,7 +5,10 @@ Plant ``m*x2' = u - fc``, ``x1' = x2`` (N, mm, s). The state space is split in c
 contact ``RELEASED`` (x1 >= 0 but ke*x1 + be*x2 < 0, so fc = 0). In each (q, cell) the
 closed loop is affine in companion form and flows exactly (``flows.Flow``); every guard
 (x1 = 0, fc = 0, fc = gamma1, fc = gamma2) is located to machine precision, and jumps
-are applied there. Two drivers:
+are applied there (``flows.first_crossing``: closed-form critical points, then a
+bracketed Newton/Halley refinement). The output grid is sampled in blocks: the closed
+form at each block's first sample, then one matrix product with the cell's transfer over
+the block's offsets. Two drivers:
 
 * ``simulate_exact``: continuous, noise-free measurement (the paper's H_cl);
 * ``ReducedPlant``: a ``StepPlant`` flowing exactly under a zero-order-held ``u``, used by
@@ -14,6 +17,7 @@ are applied there. Two drivers:
 
 from __future__ import annotations
 
+import contextlib
 import math
 from dataclasses import dataclass
 
@@ -95,6 +99,156 @@ class _Run:
     cell: int
 
 
+_BLOCK = 128  # output-grid samples per group (see _Cell.write)
+_OFFSETS = np.arange(_BLOCK, dtype=float)
+_JQ = np.zeros((2, _BLOCK, 8))  # transfer rows of the inputs j, q: the columns j, q
+_JQ[0, :, 1] = _JQ[1, :, 6] = 1.0
+_NOOP = contextlib.nullcontext()
+
+
+class _Cell:
+    """Constants of one (mode q, contact cell) of a run: law, flow, guards, and the flow's
+    transfer over the output-grid offsets ``r*dt`` (``r < _BLOCK``), built on first use."""
+
+    __slots__ = ("law", "flow", "f1", "f2", "cell_g", "ctrl", "guards", "unstable", "_w", "_dt")
+
+    def __init__(self, controller: SwitchedController, env: KelvinVoigt, q: int, cell: int,
+                 mass: float) -> None:
+        self.law = controller.law(q)
+        self.flow = _flow(self.law, env, cell, mass)
+        self.f1, self.f2 = _fc_coeffs(env, cell)
+        self.cell_g = _cell_guards(env, cell)
+        self.ctrl = [(g, _linear(g, env, cell)) for g in controller.guards(q)]
+        self.guards = [lg for lg, _ in self.cell_g] + [lg for _, lg in self.ctrl]
+        self.unstable = not (self.flow.a0 > 0.0 and self.flow.a1 >= 0.0)  # else bounded
+        self._w: np.ndarray | None = None
+        self._dt = math.nan
+
+    def _transfer(self, dt: float) -> np.ndarray:
+        """``W`` (5 x 8*_BLOCK): the trace row (t, j, x1, x2, fc, fm, q, u) at offset
+        ``r*dt`` from a state ``(x1, x2)`` in step ``j``, mode ``q`` is
+        ``[x1, x2, 1, j, q] @ W[:, 8r:8r+8]`` (t excepted: 0, filled by the caller). Exact
+        composition of the closed-form flow: each entry is a fixed combination of
+        ``phi, phi', Int phi, 1`` at ``r*dt``."""
+        if self._w is None or dt != self._dt:
+            fl, law, f1, f2 = self.flow, self.law, self.f1, self.f2
+            a0, b0 = fl.a0, fl.b0
+            # x1, x2 at r*dt from the inputs (x1, x2, 1): fixed combinations of basis functions
+            if fl._d < 0.0:
+                # oscillatory (a0 > 0): with z = e^{(sigma + i w) t}, phi = Im z/w,
+                # phi' = Re z + (sigma/w) Im z, Int phi = (1 - Re z + (sigma/w) Im z)/a0:
+                # basis (Re z, Im z) plus a constant
+                sw, iw = fl._sig / fl._s, 1.0 / fl._s
+                mix = np.array((((1.0, 0.0), (-sw, -a0 * iw)), (((0.0, 1.0), (iw, sw))),
+                                ((-b0 / a0, 0.0), (b0 * sw / a0, b0 * iw))))
+                z = np.exp(complex(fl._sig * dt, fl._s * dt) * _OFFSETS)
+                x = z.view(float).reshape(_BLOCK, 2) @ mix  # (input, offset, x1/x2)
+                x[2, :, 0] += b0 / a0
+            else:  # basis (phi, phi', Int phi), as in Flow.state
+                mix = np.array((((fl.a1, -a0), (1.0, 0.0), (0.0, 0.0)),
+                                ((1.0, 0.0), (0.0, 1.0), (0.0, 0.0)),
+                                ((0.0, b0), (0.0, 0.0), (b0, 0.0))))
+                x = np.array(fl.basis(_OFFSETS * dt)).T @ mix
+            # trace columns (t, j, x1, x2, fc, fm, q, u) from (x1, x2); u0 from the input 1
+            kx1, kx2, kfc = law.kx1, law.kx2, law.kfc
+            cols = np.array(((0.0, 0.0, 1.0, 0.0, f1, f1, 0.0, kx1 + kfc * f1),
+                             (0.0, 0.0, 0.0, 1.0, f2, f2, 0.0, kx2 + kfc * f2)))
+            w = np.concatenate((x @ cols, _JQ))
+            w[2, :, 7] += law.u0
+            self._w, self._dt = w.reshape(5, 8 * _BLOCK), dt
+        return self._w
+
+    def write(self, out: _Out, x1: float, x2: float, t: float, k0: int, n: int, dt: float,
+              j: int, q: int, expect: int) -> None:
+        """Append to ``out`` the flow from ``(x1, x2)`` at ``t`` sampled at the ``n`` grid
+        times ``(k0 + i)*dt`` (all > t); ``expect`` rows are likely to follow in the run.
+
+        The samples come in groups of ``_BLOCK``: the closed form at each group's first
+        time, then one small matrix product with the flow's transfer over the offsets
+        ``r*dt`` (no transcendental function per sample), written in place."""
+        fl = self.flow
+        w = self._transfer(dt)
+        fj, fq = float(j), float(q)
+        c0 = 0
+        while c0 < n:  # in chunks that fit one output buffer
+            nc = min(n - c0, _CAP - _BLOCK)
+            m = -(-nc // _BLOCK)
+            buf, i0 = out.room(m * _BLOCK, expect - c0)
+            kc = k0 + c0
+            if m <= 64:
+                at = fl.at
+                a = np.array([(*at(x1, x2, (kc + i * _BLOCK) * dt - t), 1.0, fj, fq)
+                              for i in range(m)])
+            else:
+                starts = np.arange(kc, kc + nc, _BLOCK, dtype=float)
+                starts *= dt
+                starts -= t
+                a = np.empty((m, 5))
+                a[:, 0], a[:, 1] = fl.state(x1, x2, starts)
+                a[:, 2:] = 1.0, fj, fq
+            with np.errstate(over="ignore", invalid="ignore") if self.unstable else _NOOP:
+                # (an unstable flow may overflow in the padding rows past the grid)
+                if m == 1:
+                    np.matmul(a, w[:, :8 * nc], out=buf[i0:i0 + nc].reshape(1, 8 * nc))
+                else:
+                    np.matmul(a, w, out=buf[i0:i0 + m * _BLOCK].reshape(m, 8 * _BLOCK))
+            np.multiply(np.arange(kc, kc + nc, dtype=float), dt, out=buf[i0:i0 + nc, 0])
+            out.fill = i0 + nc
+            c0 += nc
+
+
+_CAP = 32_768  # rows per output buffer (a multiple of _BLOCK)
+_EMPTY = np.empty((0, 8))
+
+
+class _Out:
+    """The trace rows of one run, written in place into buffers (one per run unless it is
+    long) that go to the Trace when full: one Trace block per buffer, not per segment."""
+
+    __slots__ = ("trace", "buf", "fill", "events")
+
+    def __init__(self, trace: Trace) -> None:
+        self.trace = trace
+        self.buf = _EMPTY
+        self.fill = 0
+        self.events: list[tuple[float, ...]] = []  # event rows not yet in a buffer
+
+    def room(self, k: int, expect: int) -> tuple[np.ndarray, int]:
+        """The buffer and the row from which ``k`` rows are free, after the pending event
+        rows (written there first); the caller sets ``fill`` past what it keeps."""
+        p = len(self.events)
+        if self.fill + p + k > len(self.buf):
+            self._hand()
+            self.buf = np.empty((max(p + k, min(p + expect + 2 * _BLOCK, _CAP)), 8))
+        if p:
+            self.buf[self.fill:self.fill + p] = self.events
+            self.fill += p
+            self.events.clear()
+        return self.buf, self.fill
+
+    def _hand(self) -> None:
+        if self.fill:  # a mostly empty buffer is copied, not kept alive by its view
+            blk = self.buf[:self.fill]
+            self.trace.extend(blk if 2 * self.fill >= len(self.buf) else blk.copy())
+        self.buf, self.fill = _EMPTY, 0
+
+    def close(self) -> None:
+        """Hand everything (pending event rows included) to the Trace."""
+        if self.events:
+            self.room(0, 0)
+        self._hand()
+
+
+def _grid(t: float, tau: float, dt: float) -> tuple[int, int]:
+    """``(k0, n)``: the output times ``(k0 + i)*dt``, ``i < n``, strictly inside ``(t, t + tau)``."""
+    k0, k1 = math.floor(t / dt) + 1, math.floor((t + tau) / dt)
+    while k0 <= k1 and not k0 * dt > t:
+        k0 += 1
+    while k1 >= k0 and not k1 * dt < t + tau:
+        k1 -= 1
+    return k0, k1 - k0 + 1
+
+
 def simulate_exact(
     controller: SwitchedController,
     env: KelvinVoigt,
@@ -119,25 +273,30 @@ def simulate_exact(
     jumps: list[Jump] = []
     contacts: list[ContactEvent] = []
     termination, message = "time", ""
+    cells: dict[tuple[int, int], _Cell] = {}
+    out = _Out(trace)
+    events = out.events
+    k_end = math.floor(duration / output_dt)  # last grid index
 
-    def fc_of(cell: int, a: float, b: float) -> float:
-        f1, f2 = _fc_coeffs(env, cell)
-        return f1 * a + f2 * b
+    def cell_data() -> _Cell:
+        c = cells.get((s.q, s.cell))
+        if c is None:
+            c = cells[(s.q, s.cell)] = _Cell(controller, env, s.q, s.cell, mass)
+        return c
 
     def row() -> None:
-        f = fc_of(s.cell, s.x1, s.x2)
-        u = controller.law(s.q)(Measurement(s.x1, s.x2, f))
-        trace.add(s.t, s.j, s.x1, s.x2, f, f, s.q, u)
+        c = cell_data()
+        f = c.f1 * s.x1 + c.f2 * s.x2
+        u = c.law(Measurement(s.x1, s.x2, f))
+        events.append((s.t, float(s.j), s.x1, s.x2, f, f, float(s.q), u))
 
     row()
     while True:
         # jumps at the current instant (jump priority, tie-break on boundaries)
         n_here = 0
         while True:
-            flow = _flow(controller.law(s.q), env, s.cell, mass)
-            fired = next(
-                (g for g in controller.guards(s.q) if _fires(g, _linear(g, env, s.cell), flow,
-                                                             s.x1, s.x2)), None)
+            c = cell_data()
+            fired = next((g for g, lg in c.ctrl if _fires(g, lg, c.flow, s.x1, s.x2)), None)
             if fired is None:
                 break
             if s.j >= max_jumps:
@@ -148,7 +307,7 @@ def simulate_exact(
                 message = (f"mode chatters: jumps {s.t - jumps[-1].t:.3g} s apart (< chatter_dwell"
                            f" = {chatter_dwell:g} s) at t = {s.t:.9g} s (j = {s.j})")
                 break
-            value = s.x1 if fired.signal == "x1" else fc_of(s.cell, s.x1, s.x2)
+            value = s.x1 if fired.signal == "x1" else c.f1 * s.x1 + c.f2 * s.x2
             jumps.append(Jump(s.t, s.j, s.q, fired.target, fired.signal, value))
             s.q, s.j = fired.target, s.j + 1
             row()
@@ -162,27 +321,16 @@ def simulate_exact(
         remaining = duration - s.t
         if remaining <= 0.0:
             break
-        cell_g = _cell_guards(env, s.cell)
-        ctrl_g = [(g, _linear(g, env, s.cell)) for g in controller.guards(s.q)]
-        guards = [lg for lg, _ in cell_g] + [lg for _, lg in ctrl_g]
-        tau, idx = first_crossing(flow, s.x1, s.x2, guards, remaining)
+        c = cell_data()
+        flow, cell_g = c.flow, c.cell_g
+        tau, idx = first_crossing(flow, s.x1, s.x2, c.guards, remaining)
         if idx == -2:
             termination = "diverged"
             message = f"state overflowed near t = {s.t + tau:.9g} s (j = {s.j})"
             break
-        # output grid strictly inside (t, t + tau)
-        k0 = math.floor(s.t / output_dt) + 1
-        grid = np.arange(k0, math.floor((s.t + tau) / output_dt) + 1) * output_dt
-        grid = grid[(grid > s.t) & (grid < s.t + tau)]
-        if grid.size:
-            y1, y2 = flow.state(s.x1, s.x2, grid - s.t)
-            f1, f2 = _fc_coeffs(env, s.cell)
-            law = controller.law(s.q)
-            fcv = f1 * y1 + f2 * y2
-            uv = law.kx1 * y1 + law.kx2 * y2 + law.kfc * fcv + law.u0
-            blk = np.column_stack([grid, np.full_like(grid, s.j), y1, y2, fcv, fcv,
-                                   np.full_like(grid, s.q), uv])
-            trace.extend(blk)
+        k0, n = _grid(s.t, tau, output_dt)
+        if n > 0:
+            c.write(out, s.x1, s.x2, s.t, k0, n, output_dt, s.j, s.q, k_end - k0 + 1)
         s.x1, s.x2 = flow.at(s.x1, s.x2, tau)
         s.t = s.t + tau if idx >= 0 else duration
         if not (abs(s.x1) < _BOUND and abs(s.x2) < _BOUND):
@@ -203,6 +351,7 @@ def simulate_exact(
         row()
         if idx == -1:
             break
+    out.close()
     return Solution(trace, jumps, contacts, termination, message)
 
 
