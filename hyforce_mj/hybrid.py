@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .contact import KelvinVoigt
-from .control import Affine, Guard, Measurement, SwitchedController
+from .control import Affine, Guard, SwitchedController
 from .flows import Flow, LinearGuard, first_crossing
 from .plant import PlantState
 from .trajectory import ContactEvent, Jump, Solution, Trace
@@ -286,9 +286,11 @@ def simulate_exact(
 
     def row() -> None:
         c = cell_data()
-        f = c.f1 * s.x1 + c.f2 * s.x2
-        u = c.law(Measurement(s.x1, s.x2, f))
-        events.append((s.t, float(s.j), s.x1, s.x2, f, f, float(s.q), u))
+        x1, x2 = s.x1, s.x2
+        f = c.f1 * x1 + c.f2 * x2
+        law = c.law  # u = law(Measurement(x1, x2, f)), inlined
+        u = law.kx1 * x1 + law.kx2 * x2 + law.kfc * f + law.u0
+        events.append((s.t, float(s.j), x1, x2, f, f, float(s.q), u))
 
     row()
     while True:
