@@ -20,8 +20,14 @@ def test_benchmark_command_prints_the_contract() -> None:
               "arm_peak_rss_mb"):
         assert k in d
     assert d["arm_step_ratio"] > 0.0 and d["reduced_speedup"] > 0.0
-    # the compiled step ran; the Python reference loop does the floor's work and more
-    assert d["arm"]["inner_loop"] == "native"
-    assert d["arm"]["python_loop_ratio"]["median"] > 1.0
+    # the compiled step ran (unless HYFORCE_NATIVE=0); the Python reference loop does the
+    # floor's work and more
+    from hyforce_mj.arm import native
+
+    if native.mode() != "0":
+        assert d["arm"]["inner_loop"] == "native"
+        assert d["arm"]["python_loop_ratio"]["median"] > 1.0
+    else:
+        assert d["arm"]["inner_loop"] == "python" and d["arm_step_ratio"] > 1.0
     # the reduced reference reached the stated accuracy
     assert d["reduced"]["nominal"]["max_error"] <= 1e-8
