@@ -14,7 +14,9 @@ child processes). See benchmarks/README.md for the definitions and the results t
 2. ``reduced_speedup``: ``scipy.integrate.solve_ivp`` (DOP853, terminal events; the loosest
    rtol in 1e-6..1e-13 whose switch times and final state are within 1e-8 of the exact
    solution) over ``hybrid.simulate_exact``; the smaller of the nominal and ke = 500 cases.
-3. ``sweep_scaling``: Table I sweep (``sweep.sweep``, reduced plant) with 1 worker over 2.
+3. ``sweep_scaling``: Table I sweep (``sweep.sweep``, reduced plant) with 1 worker over 2;
+   ``machine_scaling``: the same ratio for two pure-Python CPU loops (each as long as half the
+   1-worker sweep) run one after the other vs in 2 processes at once: what the machine gives.
 4. ``video_fps_ratio``: ``video.export_fps``: export frames/s over a bare Renderer loop.
 5. ``arm_peak_rss_mb``: peak RSS of ``hyforce run`` on the arm for 60 s simulated (child
    process, ``os.wait4``), with a 15 s run for flatness.
@@ -304,19 +306,50 @@ def bench_sweep(reps: int, quick: bool) -> dict[str, Any]:
     if quick:
         kes = kes[:4]
     params = params_cls(ke=kes)
-    t1, t2 = [], []
-    for _ in range(reps):
-        for w, acc in ((1, t1), (2, t2)):
-            with tempfile.TemporaryDirectory() as d:
-                t0 = _ns()
-                sweep(sc, params, d, workers=w, progress=False)
-                acc.append((_ns() - t0) / 1e9)
+    t1, t2, hw = [], [], []
+    spins = _spin_iterations(0.5 * _sweep_seconds(sweep, sc, params))
+    from multiprocessing import get_context
+
+    with get_context("fork").Pool(2) as pool:
+        pool.map(_spin, [1000, 1000])  # started and warm
+        for _ in range(reps):
+            for w, acc in ((1, t1), (2, t2)):
+                acc.append(_sweep_seconds(sweep, sc, params, w))
+            t0 = _ns()
+            _spin(spins)
+            _spin(spins)
+            serial = _ns() - t0
+            t0 = _ns()
+            pool.map(_spin, [spins, spins], chunksize=1)
+            hw.append(serial / (_ns() - t0))
     rows, cases = len(kes), len(kes) * len(params.laws)
     return {"available": True, "sweep_scaling": stats([a / b for a, b in zip(t1, t2, strict=True)]),
             "seconds_1_worker": stats(t1), "seconds_2_workers": stats(t2),
             "rows_per_s_1_worker": stats([rows / t for t in t1]),
             "rows_per_s_2_workers": stats([rows / t for t in t2]),
+            "machine_scaling": stats(hw),
             "rows": rows, "cases": cases, "target": ">= 1.8"}
+
+
+def _sweep_seconds(sweep: Callable[..., Any], sc: Any, params: Any, workers: int = 1) -> float:
+    with tempfile.TemporaryDirectory() as d:
+        t0 = _ns()
+        sweep(sc, params, d, workers=workers, progress=False)
+        return (_ns() - t0) / 1e9
+
+
+def _spin(n: int) -> int:
+    """Pure-Python CPU work (no memory traffic): the machine's own 2-process scaling."""
+    s = 0
+    for i in range(n):
+        s += i * i % 7
+    return s
+
+
+def _spin_iterations(seconds: float) -> int:
+    t0 = _ns()
+    _spin(200_000)
+    return max(10_000, int(200_000 * seconds / ((_ns() - t0) / 1e9)))
 
 
 # ---------------------------------------------------------------------------------- 4. video
@@ -470,6 +503,9 @@ def table(r: dict[str, Any]) -> str:
             lines.append(f"| 3. sweep 1 worker / 2 workers | {_fmt(s['sweep_scaling'])} | >= 1.8 | "
                          f"{_fmt(s['rows_per_s_2_workers'])} rows/s with 2 workers, "
                          f"{_fmt(s['rows_per_s_1_worker'])} with 1 ({s['rows']} rows) |")
+            lines.append(f"| 3b. machine: 2 CPU loops serial / in 2 processes | "
+                         f"{_fmt(s['machine_scaling'])} | - | the hardware's own 2-process "
+                         f"scaling at the same duration |")
         else:
             lines.append(f"| 3. sweep | not available | >= 1.8 | {s['reason']} |")
     if "video" in r:

@@ -1,7 +1,8 @@
 """Run independent cases in parallel and journal finished ones (shared by sweep, montecarlo).
 
 * ``run_tasks(fn, tasks, workers, scheduler)`` yields ``(index, result)`` as cases finish:
-  inline when ``workers == 1``, a process pool (spawn) otherwise, or a Dask cluster with
+  inline when ``workers == 1``, otherwise ``workers`` computing processes (this one and a
+  pool of ``workers - 1``, forked on Linux), or a Dask cluster with
   ``scheduler`` = an address (``dask.distributed.Client(address)``) or ``"local"``
   (a ``LocalCluster`` of ``workers`` single-threaded processes). Each case is a pure function
   of its task, so every backend gives the same numbers bit for bit; only the order differs.
@@ -58,17 +59,35 @@ def run_tasks(fn: Callable[[T], R], tasks: Sequence[T], workers: int | None = No
         for i, t in enumerate(tasks):
             yield i, fn(t)
     else:
-        with ProcessPoolExecutor(max_workers=min(n, len(tasks)),
-                                 mp_context=get_context(_start_method())) as pool:
-            pending = {pool.submit(fn, t): i for i, t in enumerate(tasks)}
-            try:
-                while pending:
+        yield from _pool(fn, tasks, min(n, len(tasks)))
+
+
+def _pool(fn: Callable[[T], R], tasks: Sequence[T], n: int) -> Iterator[tuple[int, R]]:
+    """``n`` computing processes: ``n - 1`` pool workers and this process, which would
+    otherwise only wait. Tasks are handed out in order: the pool is kept ``n - 1`` tasks
+    ahead (one queued per worker), this process takes the next one itself, and a finished
+    case is yielded as soon as it is seen. Saves one fork and one idle process; the same
+    function on the same task gives the same result in either place."""
+    ahead = n - 1
+    with ProcessPoolExecutor(max_workers=ahead, mp_context=get_context(_start_method())) as pool:
+        pending: dict[Any, int] = {}
+        nxt = 0
+        try:
+            while nxt < len(tasks) or pending:
+                while nxt < len(tasks) and len(pending) < 2 * ahead:
+                    pending[pool.submit(fn, tasks[nxt])] = nxt
+                    nxt += 1
+                if nxt < len(tasks):  # our own share
+                    i, nxt = nxt, nxt + 1
+                    yield i, fn(tasks[i])
+                    done = [f for f in pending if f.done()]
+                else:
                     done, _ = wait(pending, return_when=FIRST_COMPLETED)
-                    for f in done:
-                        yield pending.pop(f), f.result()
-            finally:
-                for f in pending:
-                    f.cancel()
+                for f in done:
+                    yield pending.pop(f), f.result()
+        finally:
+            for f in pending:
+                f.cancel()
 
 
 def run_journaled(fn: Callable[[T], R], todo: Sequence[T], keys: Sequence[str], jr: Journal,
