@@ -80,7 +80,7 @@ def _pool(fn: Callable[[T], R], tasks: Sequence[T], n: int) -> Iterator[tuple[in
                 if nxt < len(tasks):  # our own share
                     i, nxt = nxt, nxt + 1
                     yield i, fn(tasks[i])
-                    done = [f for f in pending if f.done()]
+                    done = {f for f in pending if f.done()}
                 else:
                     done, _ = wait(pending, return_when=FIRST_COMPLETED)
                 for f in done:
