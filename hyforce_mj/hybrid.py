@@ -133,28 +133,35 @@ class _Cell:
         if self._w is None or dt != self._dt:
             fl, law, f1, f2 = self.flow, self.law, self.f1, self.f2
             a0, b0 = fl.a0, fl.b0
-            # x1, x2 at r*dt from the inputs (x1, x2, 1): fixed combinations of basis functions
+            # basis functions at r*dt (rows) and, per input (x1, x2, 1), the (x1, x2) they
+            # make: x[input] = basis @ mix[input]; the last basis function is the constant 1
+            basis = np.empty((_BLOCK, 4))
+            basis[:, 3] = 1.0
             if fl._d < 0.0:
                 # oscillatory (a0 > 0): with z = e^{(sigma + i w) t}, phi = Im z/w,
                 # phi' = Re z + (sigma/w) Im z, Int phi = (1 - Re z + (sigma/w) Im z)/a0:
-                # basis (Re z, Im z) plus a constant
+                # basis (Re z, Im z, -, 1)
                 sw, iw = fl._sig / fl._s, 1.0 / fl._s
-                mix = np.array((((1.0, 0.0), (-sw, -a0 * iw)), (((0.0, 1.0), (iw, sw))),
-                                ((-b0 / a0, 0.0), (b0 * sw / a0, b0 * iw))))
-                z = np.exp(complex(fl._sig * dt, fl._s * dt) * _OFFSETS)
-                x = z.view(float).reshape(_BLOCK, 2) @ mix  # (input, offset, x1/x2)
-                x[2, :, 0] += b0 / a0
-            else:  # basis (phi, phi', Int phi), as in Flow.state
-                mix = np.array((((fl.a1, -a0), (1.0, 0.0), (0.0, 0.0)),
-                                ((1.0, 0.0), (0.0, 1.0), (0.0, 0.0)),
-                                ((0.0, b0), (0.0, 0.0), (b0, 0.0))))
-                x = np.array(fl.basis(_OFFSETS * dt)).T @ mix
+                basis[:, :2] = np.exp(complex(fl._sig * dt, fl._s * dt) * _OFFSETS).view(
+                    float).reshape(_BLOCK, 2)
+                basis[:, 2] = 0.0
+                mix = ((1.0, 0.0), (-sw, -a0 * iw), (0.0, 0.0), (0.0, 0.0),
+                       (0.0, 1.0), (iw, sw), (0.0, 0.0), (0.0, 0.0),
+                       (-b0 / a0, 0.0), (b0 * sw / a0, b0 * iw), (0.0, 0.0), (b0 / a0, 0.0))
+            else:  # basis (phi, phi', Int phi, 1), as in Flow.state
+                basis[:, :3] = np.array(fl.basis(_OFFSETS * dt)).T
+                mix = ((fl.a1, -a0), (1.0, 0.0), (0.0, 0.0), (0.0, 0.0),
+                       (1.0, 0.0), (0.0, 1.0), (0.0, 0.0), (0.0, 0.0),
+                       (0.0, b0), (0.0, 0.0), (b0, 0.0), (0.0, 0.0))
             # trace columns (t, j, x1, x2, fc, fm, q, u) from (x1, x2); u0 from the input 1
             kx1, kx2, kfc = law.kx1, law.kx2, law.kfc
             cols = np.array(((0.0, 0.0, 1.0, 0.0, f1, f1, 0.0, kx1 + kfc * f1),
                              (0.0, 0.0, 0.0, 1.0, f2, f2, 0.0, kx2 + kfc * f2)))
-            w = np.concatenate((x @ cols, _JQ))
-            w[2, :, 7] += law.u0
+            ab = (np.array(mix) @ cols).reshape(3, 4, 8)  # per input: basis -> columns
+            ab[2, 3, 7] += law.u0
+            w = np.empty((5, _BLOCK, 8))
+            np.matmul(basis, ab, out=w[:3])
+            w[3:] = _JQ
             self._w, self._dt = w.reshape(5, 8 * _BLOCK), dt
         return self._w
 
