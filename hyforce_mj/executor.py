@@ -64,8 +64,8 @@ def run_tasks(fn: Callable[[T], R], tasks: Sequence[T], workers: int | None = No
 
 def _pool(fn: Callable[[T], R], tasks: Sequence[T], n: int) -> Iterator[tuple[int, R]]:
     """``n`` computing processes: ``n - 1`` pool workers and this process, which would
-    otherwise only wait. Tasks are handed out in order: the pool is kept ``n - 1`` tasks
-    ahead (one queued per worker), this process takes the next one itself, and a finished
+    otherwise only wait. Tasks are handed out in order: the pool is kept two tasks ahead per
+    worker (one running, one queued), this process takes the next one itself, and a finished
     case is yielded as soon as it is seen. Saves one fork and one idle process; the same
     function on the same task gives the same result in either place."""
     ahead = n - 1

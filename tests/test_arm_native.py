@@ -172,3 +172,21 @@ def test_bad_native_mode_is_refused(monkeypatch: pytest.MonkeyPatch, tmp_path: P
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "HYFORCE_NATIVE" in err[0] and "Traceback" not in err[0]
     assert not out.exists()
+
+
+def test_self_check_refuses_a_disagreeing_build(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A compiled step whose M^-1 disagrees with Pinocchio's Python one is not used."""
+    terms = native.NativeStep.terms
+
+    def bad(self: native.NativeStep, q: np.ndarray, v: np.ndarray) -> dict[str, np.ndarray]:
+        t = terms(self, q, v)
+        t["minv"] = t["minv"] * (1 + 1e-6)
+        return t
+
+    monkeypatch.setattr(native.NativeStep, "terms", bad)
+    monkeypatch.setenv("HYFORCE_NATIVE", "1")
+    with pytest.raises(native.NativeUnavailable, match="self-check failed: minv"):
+        ArmPlant(ArmConfig(), ke=10.0, be=0.3)
+    monkeypatch.setenv("HYFORCE_NATIVE", "auto")
+    monkeypatch.setattr(native, "_WARNED", False)
+    assert ArmPlant(ArmConfig(), ke=10.0, be=0.3).inner_loop == "python"

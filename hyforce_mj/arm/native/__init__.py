@@ -240,6 +240,27 @@ class NativeStep:
         self._scalars = self.out[O_CONTACT:O_X2 + 1]
         self.step = lambda u, n, _f=lib.hy_step, _h=h: _f(_h, u, n)  # 0 ok, 1 diverged
         self.sync()
+        self._self_check(world, osc)
+
+    def _self_check(self, world: Any, osc: Any) -> None:
+        """Refuse (NativeUnavailable) a build that disagrees with the Python reference at the
+        start state: tip pose and twist, contact force at u = 0, M^-1, h and J."""
+        pm, pd, q, v = world.pin_model, world.pin_data, osc.q, osc.v
+        t = self.terms(q, v)
+        checks = {
+            "p": (self.p, osc.p), "twist": (self.twist, osc.twist),
+            "force": (np.array([self.force(0.0)]), np.array([osc.force(0.0)])),
+            "minv": (t["minv"], pin.computeMinverse(pm, pd, q)),
+            "bias": (t["bias"], pin.nonLinearEffects(pm, pd, q, v)),
+            "jac": (t["jac"], pin.computeFrameJacobian(pm, pd, q, world.tip_frame,
+                                                       pin.LOCAL_WORLD_ALIGNED)),
+        }
+        osc.prepare()  # the calls above moved Pinocchio's data; restore the start state's
+        for name, (a, b) in checks.items():
+            err = float(np.max(np.abs(a - b))) / max(float(np.max(np.abs(b))), 1e-12)
+            if not err <= 1e-9:
+                raise NativeUnavailable(f"self-check failed: {name} differs from the Python "
+                                        f"reference by {err:.1e} (relative)")
 
     def sync(self) -> None:
         """Recompute everything at MuJoCo's current state (after ``mj_step1``)."""
