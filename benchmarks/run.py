@@ -16,7 +16,9 @@ child processes). See benchmarks/README.md for the definitions and the results t
    solution) over ``hybrid.simulate_exact``; the smaller of the nominal and ke = 500 cases.
 3. ``sweep_scaling``: Table I sweep (``sweep.sweep``, reduced plant) with 1 worker over 2;
    ``machine_scaling``: the same ratio for two pure-Python CPU loops (each as long as half the
-   1-worker sweep) run one after the other vs in 2 processes at once: what the machine gives.
+   1-worker sweep) run one after the other vs in 2 processes at once: what the machine gives;
+   ``ideal_split_scaling``: the sweep's 24 cases run in this process vs as two fixed halves in
+   two already-started processes (no pool start, journal or pickling): the sweep's ceiling.
 4. ``video_fps_ratio``: ``video.export_fps``: export frames/s over a bare Renderer loop.
 5. ``arm_peak_rss_mb``: peak RSS of ``hyforce run`` on the arm for 60 s simulated (child
    process, ``os.wait4``), with a 15 s run for flatness.
@@ -306,12 +308,15 @@ def bench_sweep(reps: int, quick: bool) -> dict[str, Any]:
     if quick:
         kes = kes[:4]
     params = params_cls(ke=kes)
-    t1, t2, hw = [], [], []
+    t1, t2, hw, split = [], [], [], []
     spins = _spin_iterations(0.5 * _sweep_seconds(sweep, sc, params))
+    cases = [sw.Case(sc.raw, ke, law, params) for ke in sorted(kes) for law in params.laws]
+    halves = [cases[0::2], cases[1::2]]
     from multiprocessing import get_context
 
     with get_context("fork").Pool(2) as pool:
         pool.map(_spin, [1000, 1000])  # started and warm
+        pool.map(_cases, halves, chunksize=1)
         for _ in range(reps):
             for w, acc in ((1, t1), (2, t2)):
                 acc.append(_sweep_seconds(sweep, sc, params, w))
@@ -322,12 +327,18 @@ def bench_sweep(reps: int, quick: bool) -> dict[str, Any]:
             t0 = _ns()
             pool.map(_spin, [spins, spins], chunksize=1)
             hw.append(serial / (_ns() - t0))
+            t0 = _ns()
+            _cases(cases)
+            serial = _ns() - t0
+            t0 = _ns()
+            pool.map(_cases, halves, chunksize=1)
+            split.append(serial / (_ns() - t0))
     rows, cases = len(kes), len(kes) * len(params.laws)
     return {"available": True, "sweep_scaling": stats([a / b for a, b in zip(t1, t2, strict=True)]),
             "seconds_1_worker": stats(t1), "seconds_2_workers": stats(t2),
             "rows_per_s_1_worker": stats([rows / t for t in t1]),
             "rows_per_s_2_workers": stats([rows / t for t in t2]),
-            "machine_scaling": stats(hw),
+            "machine_scaling": stats(hw), "ideal_split_scaling": stats(split),
             "rows": rows, "cases": cases, "target": ">= 1.8"}
 
 
@@ -336,6 +347,15 @@ def _sweep_seconds(sweep: Callable[..., Any], sc: Any, params: Any, workers: int
         t0 = _ns()
         sweep(sc, params, d, workers=workers, progress=False)
         return (_ns() - t0) / 1e9
+
+
+def _cases(cases: list[Any]) -> int:
+    """The sweep's cases computed here, without journal, pool or pickling."""
+    from hyforce_mj.sweep import boundary
+
+    for c in cases:
+        boundary(c)
+    return len(cases)
 
 
 def _spin(n: int) -> int:
@@ -506,6 +526,9 @@ def table(r: dict[str, Any]) -> str:
             lines.append(f"| 3b. machine: 2 CPU loops serial / in 2 processes | "
                          f"{_fmt(s['machine_scaling'])} | - | the hardware's own 2-process "
                          f"scaling at the same duration |")
+            lines.append(f"| 3c. the cases serial / two fixed halves in 2 warm processes | "
+                         f"{_fmt(s['ideal_split_scaling'])} | - | the sweep's ceiling here: no "
+                         f"pool start, journal or pickling |")
         else:
             lines.append(f"| 3. sweep | not available | >= 1.8 | {s['reason']} |")
     if "video" in r:

@@ -18,10 +18,13 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import queue
 import sys
+import threading
 import time
 from collections.abc import Callable, Iterator, Sequence
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures import Future, ProcessPoolExecutor
+from functools import partial
 from multiprocessing import get_context
 from pathlib import Path
 from typing import Any, TypeVar
@@ -62,32 +65,79 @@ def run_tasks(fn: Callable[[T], R], tasks: Sequence[T], workers: int | None = No
         yield from _pool(fn, tasks, min(n, len(tasks)))
 
 
+class _Dispenser:
+    """Hands out task indices in order to the pool (refilled from its done-callbacks, in
+    the executor's manager thread, as soon as a result arrives) and to this process."""
+
+    def __init__(self, n_tasks: int, depth: int) -> None:
+        self.lock = threading.Lock()
+        self.n, self.depth = n_tasks, depth
+        self.next = 0
+        self.in_pool = 0  # submitted and not yet finished
+        self.stop = False
+        self.done: queue.SimpleQueue[tuple[int, Future[Any]]] = queue.SimpleQueue()
+
+    def take(self, for_pool: bool) -> int | None:
+        with self.lock:
+            left = self.n - self.next
+            # the pool gets a task only while more are left than it holds, so that the
+            # last ones go to whichever process is free, not into a worker's queue
+            if self.stop or left <= 0 or (for_pool and (self.in_pool >= self.depth
+                                                        or left <= self.in_pool)):
+                return None
+            i = self.next
+            self.next += 1
+            if for_pool:
+                self.in_pool += 1
+            return i
+
+
 def _pool(fn: Callable[[T], R], tasks: Sequence[T], n: int) -> Iterator[tuple[int, R]]:
     """``n`` computing processes: ``n - 1`` pool workers and this process, which would
-    otherwise only wait. Tasks are handed out in order: the pool is kept two tasks ahead per
-    worker (one running, one queued), this process takes the next one itself, and a finished
-    case is yielded as soon as it is seen. Saves one fork and one idle process; the same
-    function on the same task gives the same result in either place."""
-    ahead = n - 1
-    with ProcessPoolExecutor(max_workers=ahead, mp_context=get_context(_start_method())) as pool:
-        pending: dict[Any, int] = {}
-        nxt = 0
-        try:
-            while nxt < len(tasks) or pending:
-                while nxt < len(tasks) and len(pending) < 2 * ahead:
-                    pending[pool.submit(fn, tasks[nxt])] = nxt
-                    nxt += 1
-                if nxt < len(tasks):  # our own share
-                    i, nxt = nxt, nxt + 1
-                    yield i, fn(tasks[i])
-                    done = {f for f in pending if f.done()}
-                else:
-                    done, _ = wait(pending, return_when=FIRST_COMPLETED)
-                for f in done:
-                    yield pending.pop(f), f.result()
-        finally:
-            for f in pending:
-                f.cancel()
+    otherwise only wait. The pool holds up to two tasks per worker (one running, one queued),
+    refilled from the result callback without waiting for this process; this process takes
+    the next task itself and yields finished cases between its own. Saves one fork and one
+    idle process; the same function on the same task gives the same result in either place.
+    The GIL switch interval is 1 ms meanwhile, so the manager thread forwards results and
+    tasks promptly while this process computes."""
+    disp = _Dispenser(len(tasks), 2 * (n - 1))
+    pool = ProcessPoolExecutor(max_workers=n - 1, mp_context=get_context(_start_method()))
+
+    def feed() -> None:
+        while (i := disp.take(for_pool=True)) is not None:
+            try:
+                fut = pool.submit(fn, tasks[i])
+            except RuntimeError:  # shut down after a failure
+                return
+            fut.add_done_callback(partial(finished, i))
+
+    def finished(i: int, f: Future[Any]) -> None:
+        with disp.lock:  # one step: the main loop never sees neither count nor result
+            disp.in_pool -= 1
+            disp.done.put((i, f))
+        feed()
+
+    interval = sys.getswitchinterval()
+    sys.setswitchinterval(min(interval, 1e-3))
+    try:
+        feed()
+        while True:
+            while not disp.done.empty():
+                j, f = disp.done.get()
+                yield j, f.result()
+            own = disp.take(for_pool=False)
+            if own is not None:
+                yield own, fn(tasks[own])
+                continue
+            with disp.lock:
+                if disp.in_pool == 0 and disp.done.empty() and disp.next >= disp.n:
+                    break
+            j, f = disp.done.get()  # nothing left to take: wait for the pool
+            yield j, f.result()
+    finally:
+        disp.stop = True
+        sys.setswitchinterval(interval)
+        pool.shutdown(wait=True, cancel_futures=True)
 
 
 def run_journaled(fn: Callable[[T], R], todo: Sequence[T], keys: Sequence[str], jr: Journal,
