@@ -276,8 +276,9 @@ HY_API void* hy_create(const mjModel* m, mjData* d, int nj, const int* parent, c
                 const double* gain, const double* p_ref, const double* r_ref,
                 const double* q_post, const double* lim, const double* normal, double np_min,
                 const double* plate_point, double tip_radius, double* out) {
+  hy::Step* s = nullptr;
   try {
-    hy::Step* s = new hy::Step();
+    s = new hy::Step();
     s->m = m;
     s->d = d;
     typedef hy::Joints<double, 0> JC;
@@ -337,6 +338,8 @@ HY_API void* hy_create(const mjModel* m, mjData* d, int nj, const int* parent, c
     s->drift_on = true;
     return s;
   } catch (...) {
+    if (s) delete s->pd;
+    delete s;
     return nullptr;
   }
 }
