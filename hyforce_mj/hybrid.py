@@ -100,6 +100,7 @@ class _Run:
 
 
 _BLOCK = 128  # output-grid samples per group (see _Cell.write)
+_ANCHOR = 8  # groups per closed-form evaluation of a group start (between: the exact map)
 _OFFSETS = np.arange(_BLOCK, dtype=float)
 _JQ = np.zeros((2, _BLOCK, 8))  # transfer rows of the inputs j, q: the columns j, q
 _JQ[0, :, 1] = _JQ[1, :, 6] = 1.0
@@ -110,7 +111,8 @@ class _Cell:
     """Constants of one (mode q, contact cell) of a run: law, flow, guards, and the flow's
     transfer over the output-grid offsets ``r*dt`` (``r < _BLOCK``), built on first use."""
 
-    __slots__ = ("law", "flow", "f1", "f2", "cell_g", "ctrl", "guards", "unstable", "_w", "_dt")
+    __slots__ = ("law", "flow", "f1", "f2", "cell_g", "ctrl", "guards", "unstable", "_w", "_dt",
+                 "_advance")
 
     def __init__(self, controller: SwitchedController, env: KelvinVoigt, q: int, cell: int,
                  mass: float) -> None:
@@ -122,6 +124,7 @@ class _Cell:
         self.guards = [lg for lg, _ in self.cell_g] + [lg for _, lg in self.ctrl]
         self.unstable = not (self.flow.a0 > 0.0 and self.flow.a1 >= 0.0)  # else bounded
         self._w: np.ndarray | None = None
+        self._advance: tuple[float, ...] | None = None
         self._dt = math.nan
 
     def _transfer(self, dt: float) -> np.ndarray:
@@ -163,6 +166,10 @@ class _Cell:
             np.matmul(basis, ab, out=w[:3])
             w[3:] = _JQ
             self._w, self._dt = w.reshape(5, 8 * _BLOCK), dt
+            # (x1, x2) after _BLOCK*dt as an affine map: Flow.at's expression at that time
+            phi, dphi, iphi = fl.basis1(_BLOCK * dt)
+            adv = (dphi + fl.a1 * phi, phi, fl.b0 * iphi, -fl.a0 * phi, dphi, fl.b0 * phi)
+            self._advance = adv if all(map(math.isfinite, adv)) else None
         return self._w
 
     def write(self, out: _Out, x1: float, x2: float, t: float, k0: int, n: int, dt: float,
@@ -183,9 +190,20 @@ class _Cell:
             buf, i0 = out.room(m * _BLOCK, expect - c0)
             kc = k0 + c0
             if m <= 64:
+                # group starts: the closed form every _ANCHOR groups, between them the exact
+                # map over _BLOCK*dt (Flow.at's formulas at that time, constants cached)
                 at = fl.at
-                a = np.array([(*at(x1, x2, (kc + i * _BLOCK) * dt - t), 1.0, fj, fq)
-                              for i in range(m)])
+                adv = self._advance
+                p11, p12, c1, p21, p22, c2 = adv or (0.0,) * 6
+                rows = []
+                y1 = y2 = 0.0
+                for i in range(m):
+                    if i % _ANCHOR and adv is not None:
+                        y1, y2 = p11 * y1 + p12 * y2 + c1, p21 * y1 + p22 * y2 + c2
+                    else:
+                        y1, y2 = at(x1, x2, (kc + i * _BLOCK) * dt - t)
+                    rows.append((y1, y2, 1.0, fj, fq))
+                a = np.array(rows)
             else:
                 starts = np.arange(kc, kc + nc, _BLOCK, dtype=float)
                 starts *= dt
