@@ -102,8 +102,6 @@ class _Run:
 _BLOCK = 128  # output-grid samples per group (see _Cell.write)
 _ANCHOR = 8  # groups per closed-form evaluation of a group start (between: the exact map)
 _OFFSETS = np.arange(_BLOCK, dtype=float)
-_JQ = np.zeros((2, _BLOCK, 8))  # transfer rows of the inputs j, q: the columns j, q
-_JQ[0, :, 1] = _JQ[1, :, 6] = 1.0
 _NOOP = contextlib.nullcontext()
 
 
@@ -111,11 +109,12 @@ class _Cell:
     """Constants of one (mode q, contact cell) of a run: law, flow, guards, and the flow's
     transfer over the output-grid offsets ``r*dt`` (``r < _BLOCK``), built on first use."""
 
-    __slots__ = ("law", "flow", "f1", "f2", "cell_g", "ctrl", "guards", "unstable", "_w", "_dt",
-                 "_advance")
+    __slots__ = ("q", "law", "flow", "f1", "f2", "cell_g", "ctrl", "guards", "unstable", "_w",
+                 "_dt", "_advance")
 
     def __init__(self, controller: SwitchedController, env: KelvinVoigt, q: int, cell: int,
                  mass: float) -> None:
+        self.q = q
         self.law = controller.law(q)
         self.flow = _flow(self.law, env, cell, mass)
         self.f1, self.f2 = _fc_coeffs(env, cell)
@@ -128,9 +127,9 @@ class _Cell:
         self._dt = math.nan
 
     def _transfer(self, dt: float) -> np.ndarray:
-        """``W`` (5 x 8*_BLOCK): the trace row (t, j, x1, x2, fc, fm, q, u) at offset
-        ``r*dt`` from a state ``(x1, x2)`` in step ``j``, mode ``q`` is
-        ``[x1, x2, 1, j, q] @ W[:, 8r:8r+8]`` (t excepted: 0, filled by the caller). Exact
+        """``W`` (3 x 8*_BLOCK): the trace row (t, j, x1, x2, fc, fm, q, u) at offset
+        ``r*dt`` from a state ``(x1, x2)`` in this cell's mode q is
+        ``[x1, x2, 1] @ W[:, 8r:8r+8]`` (t and j excepted: 0, filled by the caller). Exact
         composition of the closed-form flow: each entry is a fixed combination of
         ``phi, phi', Int phi, 1`` at ``r*dt``."""
         if self._w is None or dt != self._dt:
@@ -162,10 +161,8 @@ class _Cell:
                              (0.0, 0.0, 0.0, 1.0, f2, f2, 0.0, kx2 + kfc * f2)))
             ab = (np.array(mix) @ cols).reshape(3, 4, 8)  # per input: basis -> columns
             ab[2, 3, 7] += law.u0
-            w = np.empty((5, _BLOCK, 8))
-            np.matmul(basis, ab, out=w[:3])
-            w[3:] = _JQ
-            self._w, self._dt = w.reshape(5, 8 * _BLOCK), dt
+            ab[2, 3, 6] = self.q  # the mode column, from the input 1
+            self._w, self._dt = np.matmul(basis, ab).reshape(3, 8 * _BLOCK), dt
             # (x1, x2) after _BLOCK*dt as an affine map: Flow.at's expression at that time
             phi, dphi, iphi = fl.basis1(_BLOCK * dt)
             adv = (dphi + fl.a1 * phi, phi, fl.b0 * iphi, -fl.a0 * phi, dphi, fl.b0 * phi)
@@ -173,7 +170,7 @@ class _Cell:
         return self._w
 
     def write(self, out: _Out, x1: float, x2: float, t: float, k0: int, n: int, dt: float,
-              j: int, q: int, expect: int) -> None:
+              j: int, expect: int) -> None:
         """Append to ``out`` the flow from ``(x1, x2)`` at ``t`` sampled at the ``n`` grid
         times ``(k0 + i)*dt`` (all > t); ``expect`` rows are likely to follow in the run.
 
@@ -182,7 +179,7 @@ class _Cell:
         ``r*dt`` (no transcendental function per sample), written in place."""
         fl = self.flow
         w = self._transfer(dt)
-        fj, fq = float(j), float(q)
+        fj = float(j)
         c0 = 0
         while c0 < n:  # in chunks that fit one output buffer
             nc = min(n - c0, _CAP - _BLOCK)
@@ -202,15 +199,15 @@ class _Cell:
                         y1, y2 = p11 * y1 + p12 * y2 + c1, p21 * y1 + p22 * y2 + c2
                     else:
                         y1, y2 = at(x1, x2, (kc + i * _BLOCK) * dt - t)
-                    rows.append((y1, y2, 1.0, fj, fq))
+                    rows.append((y1, y2, 1.0))
                 a = np.array(rows)
             else:
                 starts = np.arange(kc, kc + nc, _BLOCK, dtype=float)
                 starts *= dt
                 starts -= t
-                a = np.empty((m, 5))
+                a = np.empty((m, 3))
                 a[:, 0], a[:, 1] = fl.state(x1, x2, starts)
-                a[:, 2:] = 1.0, fj, fq
+                a[:, 2] = 1.0
             with np.errstate(over="ignore", invalid="ignore") if self.unstable else _NOOP:
                 # (an unstable flow may overflow in the padding rows past the grid)
                 if m == 1:
@@ -218,6 +215,7 @@ class _Cell:
                 else:
                     np.matmul(a, w, out=buf[i0:i0 + m * _BLOCK].reshape(m, 8 * _BLOCK))
             np.multiply(np.arange(kc, kc + nc, dtype=float), dt, out=buf[i0:i0 + nc, 0])
+            buf[i0:i0 + nc, 1] = fj
             out.fill = i0 + nc
             c0 += nc
 
@@ -357,7 +355,7 @@ def simulate_exact(
             break
         k0, n = _grid(s.t, tau, output_dt)
         if n > 0:
-            c.write(out, s.x1, s.x2, s.t, k0, n, output_dt, s.j, s.q, k_end - k0 + 1)
+            c.write(out, s.x1, s.x2, s.t, k0, n, output_dt, s.j, k_end - k0 + 1)
         s.x1, s.x2 = flow.at(s.x1, s.x2, tau)
         s.t = s.t + tau if idx >= 0 else duration
         if not (abs(s.x1) < _BOUND and abs(s.x2) < _BOUND):
