@@ -174,9 +174,10 @@ class _Cell:
         """Append to ``out`` the flow from ``(x1, x2)`` at ``t`` sampled at the ``n`` grid
         times ``(k0 + i)*dt`` (all > t); ``expect`` rows are likely to follow in the run.
 
-        The samples come in groups of ``_BLOCK``: the closed form at each group's first
-        time, then one small matrix product with the flow's transfer over the offsets
-        ``r*dt`` (no transcendental function per sample), written in place."""
+        The samples come in groups of ``_BLOCK``: each group's first state (the closed form
+        every ``_ANCHOR`` groups, the exact map over ``_BLOCK*dt`` between), then one small
+        matrix product with the flow's transfer over the offsets ``r*dt`` (no transcendental
+        function per sample), written in place."""
         fl = self.flow
         w = self._transfer(dt)
         fj = float(j)
