@@ -84,7 +84,7 @@ struct Step {
   double kq = 0, dq = 0;
   double e6[6], e6m[6], p_t[9], gain[72];
   double p_ref[3], r_ref[9], normal[3], plate_point[3], np_min = 0, tip_radius = 0;
-  std::vector<double> q_post, lim, q, v, y, zero, jac, minv, jm, jc, mjc, base, tau_u, tau_s, ratio;
+  std::vector<double> q_post, lim, q, v, y, zero, jac, minv, jm, jc, mjc, base, tau_u, tau_s;
   double jdv[6], z[12], rerr[9], rot[9], c0[6], jy[6], lam[36], x0[6], x1[6], b[6];
   Matrix6x J;
   bool contact = false, other = false;
@@ -92,32 +92,43 @@ struct Step {
   double aref = 0, r_c = 0, g0 = 0, gu = 0, denom = 0;
   double* out = nullptr;
 
-  // OSC.prepare: Pinocchio terms at MuJoCo's (q, v) and the contact row (after mj_step1).
-  void prepare() {
+  // The Pinocchio terms at (q, v): forward kinematics (v, a = 0), joint Jacobians, the tip
+  // Jacobian (row-major 6 x nv), its classical drift (6), rotation (row-major 3 x 3) and
+  // position (3), M^-1 (row-major; the upper triangle is computed, mirrored as the Python
+  // binding does). Overwrites J and Pinocchio's data.
+  void kinematics(const double* qp, const double* vp, double* jac_rm, double* jdv6,
+                  double* rot9, double* p3, double* minv_rm) {
     const int n = nv;
-    std::memcpy(q.data(), d->qpos, sizeof(double) * n);
-    std::memcpy(v.data(), d->qvel, sizeof(double) * n);
-    VMap qm(q.data(), n), vm(v.data(), n), zm(zero.data(), n);
+    Eigen::Map<const Eigen::VectorXd> qm(qp, n), vm(vp, n);
+    VMap zm(zero.data(), n);
     pinocchio::forwardKinematics(pm, *pd, qm, vm, zm);
     pinocchio::computeJointJacobians(pm, *pd);
     J.setZero();
     pinocchio::getFrameJacobian(pm, *pd, fid, pinocchio::LOCAL_WORLD_ALIGNED, J);
     for (int r = 0; r < 6; ++r)
-      for (int c = 0; c < n; ++c) jac[r * n + c] = J(r, c);
+      for (int c = 0; c < n; ++c) jac_rm[r * n + c] = J(r, c);
     const pinocchio::Motion a =
         pinocchio::getFrameClassicalAcceleration(pm, *pd, fid, pinocchio::LOCAL_WORLD_ALIGNED);
     for (int i = 0; i < 3; ++i) {
-      jdv[i] = a.linear()[i];
-      jdv[3 + i] = a.angular()[i];
+      jdv6[i] = a.linear()[i];
+      jdv6[3 + i] = a.angular()[i];
     }
     const pinocchio::SE3& omf = pinocchio::updateFramePlacement(pm, *pd, fid);
     for (int i = 0; i < 3; ++i) {
-      out[O_P + i] = omf.translation()[i];
-      for (int j = 0; j < 3; ++j) rot[3 * i + j] = omf.rotation()(i, j);
+      p3[i] = omf.translation()[i];
+      for (int j = 0; j < 3; ++j) rot9[3 * i + j] = omf.rotation()(i, j);
     }
     pinocchio::computeMinverse(pm, *pd, qm);
-    for (int r = 0; r < n; ++r)  // the upper triangle is computed; mirror it as the binding does
-      for (int c = 0; c < n; ++c) minv[r * n + c] = c >= r ? pd->Minv(r, c) : pd->Minv(c, r);
+    for (int r = 0; r < n; ++r)
+      for (int c = 0; c < n; ++c) minv_rm[r * n + c] = c >= r ? pd->Minv(r, c) : pd->Minv(c, r);
+  }
+
+  // OSC.prepare: Pinocchio terms at MuJoCo's (q, v) and the contact row (after mj_step1).
+  void prepare() {
+    const int n = nv;
+    std::memcpy(q.data(), d->qpos, sizeof(double) * n);
+    std::memcpy(v.data(), d->qvel, sizeof(double) * n);
+    kinematics(q.data(), v.data(), jac.data(), jdv, rot, out + O_P, minv.data());
     double* twist = out + O_TWIST;
     mju_mulMatVec(twist, jac.data(), v.data(), 6, n);
     double rel[3];
@@ -227,7 +238,6 @@ struct Step {
       double worst = -1.0;
       for (int i = 0; i < nv; ++i) {
         const double r = std::fabs(qfrc[i]) / lim[i];
-        ratio[i] = r;
         if (r > peak[i] || std::isnan(r)) peak[i] = r;  // np.maximum: NaN propagates
         if (r > worst) worst = r;
       }
@@ -328,7 +338,7 @@ HY_API void* hy_create(const mjModel* m, mjData* d, int nj, const int* parent, c
     s->q_post.assign(q_post, q_post + n);
     s->lim.assign(lim, lim + n);
     for (auto* vec : {&s->q, &s->v, &s->y, &s->zero, &s->jc, &s->mjc, &s->base, &s->tau_u,
-                      &s->tau_s, &s->ratio})
+                      &s->tau_s})
       vec->assign(n, 0.0);
     s->jac.assign(6 * n, 0.0);
     s->jm.assign(6 * n, 0.0);
@@ -390,27 +400,13 @@ HY_API void hy_floor(void* h, int n) {
 // Pinocchio terms at (q, v) for the parity tests: M^-1 (nv x nv, row-major), h = C v + g (nv),
 // the tip Jacobian (6 x nv, row-major, LOCAL_WORLD_ALIGNED) and its placement (R row-major, p).
 HY_API void hy_terms(void* h, const double* q, const double* v, double* minv, double* bias,
-              double* jac, double* pose) {
+                     double* jac, double* pose) {
   hy::Step* s = static_cast<hy::Step*>(h);
-  const int n = s->nv;
-  Eigen::Map<const Eigen::VectorXd> qm(q, n), vm(v, n);
-  Eigen::VectorXd zero = Eigen::VectorXd::Zero(n);
-  pinocchio::forwardKinematics(s->pm, *s->pd, qm, vm, zero);
-  pinocchio::computeJointJacobians(s->pm, *s->pd);
-  hy::Matrix6x J = hy::Matrix6x::Zero(6, n);
-  pinocchio::getFrameJacobian(s->pm, *s->pd, s->fid, pinocchio::LOCAL_WORLD_ALIGNED, J);
-  const pinocchio::SE3& omf = pinocchio::updateFramePlacement(s->pm, *s->pd, s->fid);
-  for (int r = 0; r < 6; ++r)
-    for (int c = 0; c < n; ++c) jac[r * n + c] = J(r, c);
-  for (int i = 0; i < 3; ++i) {
-    pose[9 + i] = omf.translation()[i];
-    for (int j = 0; j < 3; ++j) pose[3 * i + j] = omf.rotation()(i, j);
-  }
-  pinocchio::computeMinverse(s->pm, *s->pd, qm);
-  for (int r = 0; r < n; ++r)
-    for (int c = 0; c < n; ++c) minv[r * n + c] = c >= r ? s->pd->Minv(r, c) : s->pd->Minv(c, r);
+  double jdv[6];
+  s->kinematics(q, v, jac, jdv, pose, pose + 9, minv);
+  Eigen::Map<const Eigen::VectorXd> qm(q, s->nv), vm(v, s->nv);
   const Eigen::VectorXd& nle = pinocchio::nonLinearEffects(s->pm, *s->pd, qm, vm);
-  for (int i = 0; i < n; ++i) bias[i] = nle[i];
+  for (int i = 0; i < s->nv; ++i) bias[i] = nle[i];
 }
 
 }  // extern "C"
