@@ -32,6 +32,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
+from .cli import _num  # noqa: E402
 from .errors import InputError  # noqa: E402
 from .scenario import Scenario, load  # noqa: E402
 from .scene import (  # noqa: E402, F401  (re-exported: video.Preset, video.reduced_model, ...)
@@ -410,15 +411,6 @@ def _int(name: str):
     return conv
 
 
-def _float(name: str):
-    def conv(text: str) -> float:
-        try:
-            return float(text)
-        except ValueError:
-            raise InputError(f"--{name}", f"must be a number, got {text!r}") from None
-    return conv
-
-
 def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     """Register ``hyforce video``."""
     p = subparsers.add_parser("video", help="film a scenario (MP4, H.264, offscreen MuJoCo)")
@@ -427,8 +419,8 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--preset", default="fast", help="fast (no shadows/reflections/skybox) | pretty")
     p.add_argument("--width", type=_int("width"), default=640, help="frame width [px]")
     p.add_argument("--height", type=_int("height"), default=480, help="frame height [px]")
-    p.add_argument("--fps", type=_float("fps"), default=30.0, help="frames per simulated second")
-    p.add_argument("--duration", type=_float("duration"), default=None,
+    p.add_argument("--fps", type=_num("fps"), default=30.0, help="frames per simulated second")
+    p.add_argument("--duration", type=_num("duration"), default=None,
                    help="simulated time to film [s] (default run.duration)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     p.set_defaults(func=cmd_video)
