@@ -83,6 +83,9 @@ class Design:
         return d
 
 
+MAX_P_RATIO = 1e12  #: largest p1/p2 accepted: the condition number of P_f
+
+
 def lyapunov_matrix(ke: float, be: float, p1: float, p2: float) -> np.ndarray:
     """``P_f = R diag(p1, p2) R^T`` of Lemma 5.1 (per unit mass)."""
     beta = math.atan(-ke / be)
@@ -97,12 +100,18 @@ def q_matrix(P: np.ndarray, ke: float, be: float, kf: float) -> np.ndarray:
     return -(A.T @ P + P @ A)
 
 
-def kf_interval(P: np.ndarray, ke: float, be: float) -> tuple[float, float]:
-    """Open interval ``(k-, k+)`` of force gains with ``Q_f > 0``; raises if empty."""
+def _kf_terms(P: np.ndarray, ke: float, be: float) -> tuple[float, float, float]:
+    """``(A, B, disc)``: ``Q_f > 0`` iff ``A kf^2 - 2 B kf + a^2 < 0``, ``disc = B^2 - A a^2``;
+    the default gain is the middle ``B/A`` of the interval."""
     a, b, c = float(P[0, 0]), float(P[1, 1]), float(P[0, 1])
     A = (b * ke - c * be) ** 2
     B = -2 * c**2 * ke + a * b * ke + a * c * be
-    disc = B * B - A * a * a
+    return A, B, B * B - A * a * a
+
+
+def kf_interval(P: np.ndarray, ke: float, be: float) -> tuple[float, float]:
+    """Open interval ``(k-, k+)`` of force gains with ``Q_f > 0``; raises if empty."""
+    A, B, disc = _kf_terms(P, ke, be)
     if A <= 0 or B <= 0 or disc <= 0:
         raise DesignError(
             "kf", f"no force gain makes V_F decrease (Q_f > 0 has no solution; B^2 - A a^2 = "
@@ -138,15 +147,48 @@ def _positive(name: str, value: float) -> None:
 
 
 def design(req: DesignRequest) -> Design:
-    """Run Lemma 5.1 and Section V a-e; refuse an infeasible request with ``DesignError``."""
+    """Run Lemma 5.1 and Section V a-e; refuse an infeasible request with ``DesignError``,
+    and one whose numbers overflow or underflow double precision (field ``design``)."""
     for name in ("ke", "be", "fd", "kp", "kd", "p1", "p2", "mass"):
         _positive(name, getattr(req, name))
     if not req.p1 > req.p2:
         raise DesignError("p1", f"condition (13) needs p1 > p2, got p1={req.p1}, p2={req.p2}")
+    if req.p1 / req.p2 > MAX_P_RATIO:
+        raise DesignError("p1", f"p1/p2 = {req.p1 / req.p2:.3g} exceeds {MAX_P_RATIO:g}: P_f is "
+                                "numerically singular (its inverse and level sets lose all digits)")
+    try:
+        with np.errstate(over="raise", invalid="raise", divide="raise"):
+            d = _design(req)
+    except DesignError:
+        raise
+    except (ArithmeticError, ValueError, np.linalg.LinAlgError) as e:
+        why = f"{type(e).__name__}: {e}"
+    else:
+        if all(math.isfinite(v) for v in _numbers(d)):
+            return d
+        why = "a non-finite result"
+    raise DesignError("design", f"not computable in double precision ({why}) for ke={req.ke:g}, "
+                                f"be={req.be:g}, fd={req.fd:g}, mass={req.mass:g}, "
+                                f"kp={req.kp:g}, p1={req.p1:g}, p2={req.p2:g}")
+
+
+def _numbers(d: Design) -> list[float]:
+    out: list[float] = []
+    for v in asdict(d).values():
+        if isinstance(v, (tuple, list)):
+            out.extend(x for row in v for x in (row if isinstance(row, (tuple, list)) else [row]))
+        elif isinstance(v, float):
+            out.append(v)
+    return out
+
+
+def _design(req: DesignRequest) -> Design:
     m = req.mass
     ke, be, fd = req.ke / m, req.be / m, req.fd / m  # per unit mass
     kp, kd = req.kp, req.kd
-    P, x1F, r_max, v_max = level_set(ke, be, fd, req.p1, req.p2)
+    # everything but the scale of P_f and of its levels depends on p2/p1 only: compute with
+    # P_f/p1 (no overflow or underflow whatever the scale of p1, p2), report P_f and r_max
+    P, x1F, r_max, v_max = level_set(ke, be, fd, 1.0, req.p2 / req.p1)
     a, b, c = float(P[0, 0]), float(P[1, 1]), float(P[0, 1])
     if not a / c < 2 * ke / be:
         raise DesignError(
@@ -155,8 +197,8 @@ def design(req: DesignRequest) -> Design:
         )
     k_lo, k_hi = kf_interval(P, ke, be)
     if req.kf is None:
-        a_, b_ = (b * ke - c * be) ** 2, -2 * c**2 * ke + a * b * ke + a * c * be
-        kf = b_ / a_
+        A, B, _ = _kf_terms(P, ke, be)
+        kf = B / A
     else:
         kf = float(req.kf)
         _positive("kf", kf)
@@ -199,10 +241,11 @@ def design(req: DesignRequest) -> Design:
     if not g1 < g2:
         raise DesignError("gamma1", f"gamma1 = {g1 * m:g} N must be < gamma2 = {g2 * m:g} N")
     xP = kp * x1d / (kp + ke)
+    p1 = req.p1
     return Design(
         ke=req.ke, be=req.be, fd=req.fd, kp=kp, kd=kd, mass=m,
-        P=((a, c), (c, b)), kf_range=(k_lo, k_hi), kf=kf,
-        r_max=r_max, v_max=v_max,
+        P=((a * p1, c * p1), (c * p1, b * p1)), kf_range=(k_lo, k_hi), kf=kf,
+        r_max=r_max * p1, v_max=v_max,
         gamma1_range=(0.0, g1_max * m), gamma2_range=(g2_min * m, g2_max * m),
         x1d_min=x1d_min, x1d=x1d, gamma1=g1 * m, gamma2=g2 * m,
         x1F=x1F, xP=xP, fP=ke * xP * m,

@@ -115,3 +115,39 @@ def test_infeasible_requests_name_the_condition(req: DesignRequest, field: str) 
         design(req)
     assert e.value.field == field
     assert "\n" not in str(e.value)
+
+
+def test_design_depends_on_p1_over_p2_only() -> None:
+    """V_F = z'Pz and any multiple define the same level sets: scaling p1, p2 by 1e200 or
+    1e-200 (where the unnormalised algebra overflows or underflows) gives the same gains,
+    thresholds and set-point, and P_f, r_max scaled by the same factor."""
+    from dataclasses import replace
+
+    ref = design(NOMINAL)
+    for s in (1e200, 1e-200):
+        d = design(replace(NOMINAL, p1=NOMINAL.p1 * s, p2=NOMINAL.p2 * s))
+        for k in ("kf", "v_max", "x1d", "gamma1", "gamma2", "x1d_min"):
+            assert getattr(d, k) == pytest.approx(getattr(ref, k), rel=1e-12), k
+        assert d.kf_range == pytest.approx(ref.kf_range, rel=1e-12)
+        assert d.r_max == pytest.approx(ref.r_max * s, rel=1e-12)
+        assert np.allclose(np.array(d.P), np.array(ref.P) * s, rtol=1e-12, atol=0)
+
+
+@pytest.mark.parametrize("p1", [4.428863725445151e155, 4.473291652359841e155, 8.1e170, 1e13])
+def test_numerically_singular_p_is_refused_naming_p1(p1: float) -> None:
+    """(Hypothesis found these: overflow, a domain error, a singular solve.)"""
+    from dataclasses import replace
+
+    with pytest.raises(DesignError, match="p1/p2 .* exceeds 1e\\+12") as e:
+        design(replace(NOMINAL, p1=p1))
+    assert e.value.field == "p1"
+
+
+@pytest.mark.parametrize("field,value", [("ke", 1e200), ("ke", 1e-200), ("fd", 1e200),
+                                         ("mass", 1e-300), ("kp", 5e-324)])
+def test_overflowing_request_is_refused_not_garbage(field: str, value: float) -> None:
+    from dataclasses import replace
+
+    with pytest.raises(DesignError, match="not computable in double precision") as e:
+        design(replace(NOMINAL, **{field: value}))
+    assert e.value.field == "design"

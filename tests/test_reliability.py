@@ -198,3 +198,25 @@ def test_killed_run_leaves_whole_folder_or_none(tmp_path: Path) -> None:
         else:
             outcomes.add("none")
     assert "none" in outcomes  # some kills landed mid-run
+
+
+EXTREMES = [1e-300, 1e-200, 1e-100, 1e-30, 1e30, 1e100, 1e155, 1e200, 1e300, -1e300, 5e-324]
+
+
+def test_extreme_magnitudes_load_or_raise_one_line_input_error() -> None:
+    """Every numeric key of the nominal scenario at extreme magnitudes (where the design's
+    algebra overflows or underflows): a scenario, or an InputError naming its field."""
+    keys = {sec: list(t) + (["p1", "p2", "kf", "x1d", "gamma1", "gamma2"] if sec == "controller"
+                            else [])
+            for sec, t in NOMINAL.items() if isinstance(t, dict)}
+    for sec, names in keys.items():
+        for key in names:
+            for v in EXTREMES:
+                doc = json.loads(json.dumps(NOMINAL))
+                doc[sec][key] = v
+                try:
+                    sc = from_dict(doc)
+                except InputError as e:
+                    assert str(e).startswith(e.field) and "\n" not in str(e)
+                    continue
+                assert sc.controller.gamma1 < sc.controller.gamma2
