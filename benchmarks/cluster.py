@@ -1,7 +1,12 @@
 """A Dask cluster of separate processes for the benchmarks: ``dask scheduler`` and N x
-``dask worker ADDRESS --nworkers 1 --nthreads 1``, each its own subprocess (as a user would
-start them on a machine), torn down on exit (SIGTERM to the processes started here, then
-SIGKILL after a grace period)."""
+``dask worker ADDRESS --nworkers 1 --nthreads 1 --no-nanny``, each its own subprocess (as a
+user would start them on a machine), torn down on exit (SIGTERM to the processes started
+here, then SIGKILL after a grace period).
+
+``--no-nanny``: the worker computes in the process started here. With a nanny (the default)
+each worker is two processes, the nanny's heartbeats take CPU from the two cores, and the
+worker runs with the nanny's ``MALLOC_TRIM_THRESHOLD_=65536`` (glibc returns freed memory
+at once and faults it back); on this 2-core machine the basin map ran ~5-15 % slower so."""
 
 from __future__ import annotations
 
@@ -61,7 +66,8 @@ class Cluster:
             self.address = json.loads(sched_file.read_text())["address"]
             for k in range(self.workers):
                 self._start(["worker", self.address, "--nworkers", "1", "--nthreads", "1",
-                             "--no-dashboard", "--memory-limit", "0", "--name", f"w{k}",
+                             "--no-dashboard", "--no-nanny", "--memory-limit", "0",
+                             "--name", f"w{k}",
                              "--host", "127.0.0.1", "--local-directory", str(self.dir)],
                             f"worker{k}.log")
             from distributed import Client

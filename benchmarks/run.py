@@ -24,7 +24,8 @@ child processes). See benchmarks/README.md for the definitions and the results t
    nominal scenario, 3 laws, reduced plant (``basin.basin``, fresh journal, no figures) with 1
    worker over 2 (fork pool), and over a Dask cluster of 2 worker processes started as
    separate processes (``dask scheduler`` + 2 x ``dask worker ADDRESS --nworkers 1
-   --nthreads 1``, started once before the repetitions, torn down after); rows (basin.csv
+   --nthreads 1``, started for its own timing in each repetition and torn down after it:
+   idle, its 3 processes take ~5 % of a core from the other timings); rows (basin.csv
    rows) per second; the machine's ceiling (two CPU loops, each as long as half the 1-worker
    map and at most 5 s, serial vs in 2 processes) in the same repetitions.
 3e. ``arm_sweep_scaling``: the same three for Table I on the arm (``--arm-ke``, default
@@ -388,42 +389,41 @@ def _spin_iterations(seconds: float) -> int:
 
 
 # ------------------------------------------------------------------ 3d/3e. scaling on real work
-def _scaling(work: Callable[..., float], rows: int, reps: int, dask: bool) -> dict[str, Any]:
+def _scaling(work: Callable[..., float], rows: int, reps: int, dask: bool,
+             warm: Callable[[], None]) -> dict[str, Any]:
     """``work(workers=, scheduler=)`` -> seconds, timed with 1 worker, 2 workers and (``dask``)
     a 2-process Dask cluster of separate processes, alternately per repetition, with the
-    machine's 2-process ceiling at half the 1-worker time measured in each repetition."""
+    machine's 2-process ceiling at half the 1-worker time measured in each repetition.
+    ``warm()`` runs once in each Dask worker before its timing (imports and a first short
+    run, as this process and its forks have had)."""
     from multiprocessing import get_context
 
     from benchmarks.cluster import Cluster
 
-    t1, t2, td, hw = [], [], [], []
-    cluster = Cluster(2) if dask else None
-    address = cluster.__enter__() if cluster is not None else None
-    try:
-        if address is not None:  # warm-up: the workers import the studies once
-            from distributed import Client
+    t1, t2, td, hw, pids = [], [], [], [], []
+    with get_context("fork").Pool(2) as pool:
+        pool.map(_spin, [1000, 1000])
+        for _ in range(reps):
+            t1.append(work(workers=1))
+            t2.append(work(workers=2))
+            if dask:  # alive only for its own timing: idle, its 3 processes take ~5 % of a core
+                cluster = Cluster(2)
+                with cluster as address:
+                    from distributed import Client
 
-            with Client(address) as c:
-                c.run(_warm)
-        with get_context("fork").Pool(2) as pool:
-            pool.map(_spin, [1000, 1000])
-            for _ in range(reps):
-                t1.append(work(workers=1))
-                t2.append(work(workers=2))
-                if address is not None:
+                    with Client(address) as c:  # warm-up: the workers import the studies
+                        c.run(warm)
                     td.append(work(scheduler=address))
-                spins = _spin_iterations(min(0.5 * t1[-1], CEILING_S))
-                hw.append(_ceiling(pool, spins))
-    finally:
-        if cluster is not None:
-            cluster.close()
+                pids += cluster.pids
+            spins = _spin_iterations(min(0.5 * t1[-1], CEILING_S))
+            hw.append(_ceiling(pool, spins))
     out = {"available": True, "scaling": stats([a / b for a, b in zip(t1, t2, strict=True)]),
            "seconds_1_worker": stats(t1), "seconds_2_workers": stats(t2),
            "rows_per_s_1_worker": stats([rows / t for t in t1]),
            "rows_per_s_2_workers": stats([rows / t for t in t2]),
            "machine_scaling": stats(hw), "rows": rows, "target": ">= 1.85"}
-    if cluster is not None:
-        out["dask_pids"] = cluster.pids  # all ended by now (the smoke test checks)
+    if dask:
+        out["dask_pids"] = pids  # all ended by now (the smoke test checks)
     if td:
         out |= {"dask_scaling": stats([a / b for a, b in zip(t1, td, strict=True)]),
                 "seconds_dask_2_processes": stats(td),
@@ -434,10 +434,21 @@ def _scaling(work: Callable[..., float], rows: int, reps: int, dask: bool) -> di
 CEILING_S = 5.0  #: longest of each of the two CPU loops of the machine's ceiling [s]
 
 
-def _warm() -> None:
-    """A Dask worker's first import of the study modules (before the timed runs)."""
-    for m in ("hyforce_mj.run", "hyforce_mj.sweep", "hyforce_mj.basin"):
-        importlib.import_module(m)
+def _warm_basin() -> None:
+    """A Dask worker's imports and a first 2 x 2 map (before the timed runs)."""
+    from hyforce_mj.basin import BasinParams, basin
+    from hyforce_mj.scenario import load
+
+    basin(load(REDUCED), BasinParams(x1=(-40.0, 0.0, 2), x2=(0.0, 100.0, 2)), workers=1,
+          figures=False)
+
+
+def _warm_arm() -> None:
+    """A Dask worker's imports and a first 50 ms arm run (model load and compile)."""
+    from hyforce_mj.run import run
+    from hyforce_mj.scenario import load
+
+    run(load(ARM).with_values(run={"duration": 0.05}))
 
 
 def _dask_available() -> bool:
@@ -462,7 +473,8 @@ def bench_basin(reps: int, size: int) -> dict[str, Any]:
             basin(sc, params, d, workers=workers, scheduler=scheduler, figures=False)
             return (_ns() - t0) / 1e9
 
-    out = _scaling(work, size * size * len(params.laws), reps, _dask_available())
+    out = _scaling(work, size * size * len(params.laws), reps, _dask_available(),
+                   _warm_basin)
     return out | {"grid": [size, size], "laws": list(params.laws),
                   "tasks": -(-size * size // BASIN_BLOCK) * len(params.laws)}
 
@@ -487,7 +499,7 @@ def bench_arm_sweep(reps: int, kes: tuple[float, ...]) -> dict[str, Any]:
             native.build()  # a first-use compile must not land in the timings
         except native.NativeUnavailable:
             pass
-    out = _scaling(work, len(kes), reps, _dask_available())
+    out = _scaling(work, len(kes), reps, _dask_available(), _warm_arm)
     return out | {"ke": list(kes), "cases": len(kes) * len(params.laws)}
 
 

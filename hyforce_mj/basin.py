@@ -233,19 +233,20 @@ def classify(m: Metrics, false: int, certified: bool) -> str:
     return "clean" if certified else "failed"
 
 
-def summary(params: BasinParams, rows: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
+def summary(params: BasinParams, table: Table) -> dict[str, dict[str, Any]]:
     """Per law: counts of each status, clean cells, fraction and area [mm * mm/s]."""
     out = {}
     total = params.x1[2] * params.x2[2]
-    for law in params.laws:
-        st = [r["status"] for r in rows if r["law"] == law]
+    law, status, term = (CSV_COLUMNS.index(c) for c in ("law", "status", "termination"))
+    for name in params.laws:
+        rows = [r for r in table.rows if r[law] == name]
+        st = [r[status] for r in rows]
         counts = {k: st.count(k) for k in STATUS}
-        out[law] = {"cells": len(st), "counts": counts,
-                    "clean_fraction": counts["clean"] / total,
-                    "clean_area": counts["clean"] * params.cell_area,
-                    "grid_area": total * params.cell_area,
-                    "stopped_early": sum(r["termination"] == "stopped" for r in rows
-                                         if r["law"] == law)}
+        out[name] = {"cells": len(st), "counts": counts,
+                     "clean_fraction": counts["clean"] / total,
+                     "clean_area": counts["clean"] * params.cell_area,
+                     "grid_area": total * params.cell_area,
+                     "stopped_early": sum(r[term] == "stopped" for r in rows)}
     return out
 
 
@@ -264,9 +265,8 @@ def agreement(a: Table, b: Table) -> dict[str, float]:
 def tables(params: BasinParams, plant: str, records: dict[str, Any], tasks: list[Task],
            certs: dict[str, Any]) -> tuple[Table, str, dict[str, Any]]:
     """(basin.csv as a Table, basin.md, basin.json); deterministic, task order."""
-    rows = [{"law": t.law} | dict(zip(RECORD, rec, strict=True)) for t in tasks
-            for rec in records[t.key]]
-    summ = summary(params, rows)
+    table = Table(CSV_COLUMNS, tuple((t.law, *rec) for t in tasks for rec in records[t.key]))
+    summ = summary(params, table)
     md = [f"No-bounce map ({plant}): x1_0 in [{params.x1[0]:g}, {params.x1[1]:g}] mm x "
           f"x2_0 in [{params.x2[0]:g}, {params.x2[1]:g}] mm/s, {params.x1[2]} x {params.x2[2]} "
           f"starts (cell centres), q = 0.", "",
@@ -282,7 +282,7 @@ def tables(params: BasinParams, plant: str, records: dict[str, Any], tasks: list
             "bounce_definition": BOUNCE_DEFINITION, "certificate": certificate.__doc__,
             "certificates": certs, "summary": summ, "cell_area": params.cell_area,
             "x1_0": centres(params.x1).tolist(), "x2_0": centres(params.x2).tolist()}
-    return Table.from_records(CSV_COLUMNS, rows), "\n".join(md) + "\n", meta
+    return table, "\n".join(md) + "\n", meta
 
 
 @dataclass(frozen=True)

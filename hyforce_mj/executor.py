@@ -1,10 +1,11 @@
-"""Run independent cases in parallel and journal finished ones (shared by sweep, montecarlo).
+"""Run independent cases in parallel and journal finished ones (sweep, montecarlo, basin).
 
 * ``run_tasks(fn, tasks, workers, scheduler)`` yields ``(index, result)`` as cases finish:
   inline when ``workers == 1``, otherwise ``workers`` computing processes (this one and a
   pool of ``workers - 1``, forked on Linux), or a Dask cluster with
   ``scheduler`` = an address (``dask.distributed.Client(address)``) or ``"local"``
-  (a ``LocalCluster`` of ``workers`` single-threaded processes). Each case is a pure function
+  (a ``LocalCluster`` of ``workers`` single-threaded processes), the cases sent in batches
+  of decreasing size (:func:`batches`). Each case is a pure function
   of its task, so every backend gives the same numbers bit for bit; only the order differs.
 * ``Journal``: append-only JSON-lines file. Line 1 is a header with a fingerprint (sha256 of the
   resolved scenario and of every result-affecting parameter); every later line is one finished
@@ -199,8 +200,8 @@ def run_journaled(fn: Callable[[T], R], todo: Sequence[T], keys: Sequence[str], 
                disable=not progress)
     t0 = time.perf_counter()
     try:
-        for i, rec in run_tasks(fn, todo, workers, scheduler, what):
-            jr.add(keys[i], rec)
+        for i, (text, rec) in run_tasks(partial(encoded, fn), todo, workers, scheduler, what):
+            jr.add_encoded(keys[i], text, rec)
             bar.update()
     except (InputError, RunError, OutputError):
         raise
@@ -209,6 +210,19 @@ def run_journaled(fn: Callable[[T], R], todo: Sequence[T], keys: Sequence[str], 
     finally:
         bar.close()
     return time.perf_counter() - t0
+
+
+def _json(obj: Any) -> str:
+    """The journal's JSON text: sorted keys, no spaces, floats by repr (NaN allowed)."""
+    return json.dumps(obj, sort_keys=True, separators=(",", ":"), allow_nan=True)
+
+
+def encoded(fn: Callable[[T], Any], task: T) -> tuple[str, Any]:
+    """``fn(task)`` as its journal text and that text read back, made where the task ran (a
+    worker, in parallel: 3400 numbers' text is ~2 ms, which the parent would otherwise spend
+    once per task of every worker)."""
+    text = _json(fn(task))
+    return text, json.loads(text)
 
 
 def _start_method() -> str:
@@ -221,6 +235,36 @@ def _start_method() -> str:
     main = sys.modules.get("__main__")
     path = getattr(main, "__file__", None)
     return "spawn" if path and Path(path).is_file() else "fork"
+
+
+SINGLE_TASKS_PER_SLOT = 8  #: Dask: up to this many tasks per worker thread go one by one
+
+
+def batches(n_tasks: int, slots: int) -> list[list[int]]:
+    """Task indices grouped for a Dask cluster of ``slots`` worker threads, in the order
+    they are sent. Up to ``SINGLE_TASKS_PER_SLOT * slots`` tasks (a sweep's cases): one per
+    batch. More (a map's blocks): guided self-scheduling, each batch ``ceil(left / m)``
+    tasks (``m = 2 slots``), so the first are large and the last single tasks even out the
+    end; each batch takes the tasks every ``m``-th (strided), so it mixes the cheap and the
+    costly parts of a study. A Dask task costs ~10 ms of scheduling and messaging (the
+    worker's event loop waits for the GIL its computing thread holds), which 150 basin
+    blocks of ~60 ms would pay 150 times; 15 batches pay it 15 times. Results are the same
+    either way; a batch is journaled when it ends."""
+    m = 2 * max(1, slots)
+    if n_tasks <= SINGLE_TASKS_PER_SLOT * max(1, slots):
+        return [[i] for i in range(n_tasks)]
+    order = [j for r in range(min(m, n_tasks)) for j in range(r, n_tasks, m)]
+    out, k = [], 0
+    while k < n_tasks:
+        size = -(-(n_tasks - k) // m)
+        out.append(order[k:k + size])
+        k += size
+    return out
+
+
+def _run_batch(fn: Callable[[T], R], tasks: Sequence[T]) -> list[R]:
+    """One Dask task: ``fn`` on each of ``tasks`` in order."""
+    return [fn(t) for t in tasks]
 
 
 def _dask(fn: Callable[[T], R], tasks: Sequence[T], n: int, scheduler: str, what: str
@@ -244,10 +288,13 @@ def _dask(fn: Callable[[T], R], tasks: Sequence[T], n: int, scheduler: str, what
             cluster.close()
         raise InputError(f"{what}.scheduler", f"cannot connect to {scheduler!r}: {e}") from None
     try:
-        futs = [client.submit(fn, t, pure=False) for t in tasks]
-        index = {f.key: i for i, f in enumerate(futs)}
+        slots = sum(client.nthreads().values()) or n
+        groups = batches(len(tasks), slots)
+        futs = [client.submit(_run_batch, fn, [tasks[i] for i in g], pure=False)
+                for g in groups]
+        index = {f.key: g for f, g in zip(futs, groups, strict=True)}
         for f in as_completed(futs):
-            yield index[f.key], f.result()
+            yield from zip(index[f.key], f.result(), strict=True)
     finally:
         client.close()
         if cluster is not None:
@@ -303,26 +350,32 @@ class Journal:
             self.records.setdefault(rec["key"], rec["data"])
         self._fd = self._open()
 
-    def _append(self, obj: dict[str, Any]) -> str:
-        line = json.dumps(obj, sort_keys=True, separators=(",", ":"), allow_nan=True) + "\n"
+    def _append(self, obj: dict[str, Any]) -> None:
+        self._write(_json(obj) + "\n")
+
+    def _write(self, line: str) -> None:
         if self._fd is not None:
             try:
                 os.write(self._fd, line.encode("utf-8"))
                 os.fsync(self._fd)
             except OSError as e:  # e.g. the disk filled: the records so far stay resumable
                 raise OutputError(str(self.path), e.strerror or str(e)) from e
-        return line
 
     def __contains__(self, key: str) -> bool:
         return key in self.records
 
     def add(self, key: str, data: Any) -> None:
         """Record one finished case (durable when this returns, if journaled to a file)."""
+        self.add_encoded(key, *encoded(lambda d: d, data))
+
+    def add_encoded(self, key: str, text: str, data: Any) -> None:
+        """:meth:`add` of a case already as ``(text, data) = encoded(fn, task)``: the line
+        ``{"data":TEXT,"key":KEY,"type":"record"}`` (the bytes of ``_json`` of that record)
+        and ``data`` kept, exactly what a reader gets back from the file."""
         if key in self.records:
             return
-        line = self._append({"type": "record", "key": key, "data": data})
-        # keep exactly what a reader gets back from the file (key order too)
-        self.records[key] = json.loads(line)["data"]
+        self._write('{"data":' + text + ',"key":' + _json(key) + ',"type":"record"}\n')
+        self.records[key] = data
 
     def close(self) -> None:
         if self._fd is not None:
