@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+import json
+import math
 import os
 import time
 
 import pytest
 
 from hyforce_mj.errors import InputError
-from hyforce_mj.executor import run_tasks
+from hyforce_mj.executor import SINGLE_TASKS_PER_SLOT, Journal, batches, encoded, run_tasks
 
 
 def _square_pid(x: int) -> tuple[int, int]:
@@ -98,3 +100,53 @@ def test_workers_die_with_a_killed_parent(tmp_path) -> None:
                        text=True, timeout=300)
     assert r.returncode == 0, r.stderr
     assert (out / "table.csv").read_bytes() == (ref / "table.csv").read_bytes()
+
+
+@pytest.mark.parametrize("n", [0, 1, 7, 16, 17, 150, 1001])
+@pytest.mark.parametrize("slots", [1, 2, 8])
+def test_dask_batches_cover_every_task_once_largest_first(n: int, slots: int) -> None:
+    """Every task in exactly one batch; few tasks go singly; many go in batches that never
+    grow, end in single tasks, and number O(slots log n), not n."""
+    groups = batches(n, slots)
+    assert sorted(i for g in groups for i in g) == list(range(n))
+    sizes = [len(g) for g in groups]
+    if n <= SINGLE_TASKS_PER_SLOT * slots:
+        assert sizes == [1] * n
+        return
+    assert sizes == sorted(sizes, reverse=True) and sizes[-1] == 1
+    assert sizes[0] == -(-n // (2 * slots))  # ceil(left / 2 slots)
+    assert len(groups) < 2 * slots * (1 + math.log(n))
+    first = groups[0]  # strided: the first batch spans the study, not its first tasks
+    assert max(first) - min(first) >= n - 2 * slots * 2
+
+
+def test_dask_batches_give_every_task_once_with_its_result() -> None:
+    """A LocalCluster of 2 workers: 40 tasks (batched) each once with its own result."""
+    pytest.importorskip("distributed")
+    out = list(run_tasks(_square_pid, list(range(40)), workers=2, scheduler="local"))
+    assert sorted(i for i, _ in out) == list(range(40))
+    assert all(r[0] == i * i for i, r in out)
+    assert len({r[1] for _, r in out} - {os.getpid()}) == 2  # both worker processes computed
+
+
+def _record(x: int) -> dict[str, object]:
+    return {"z": [x, -0.0, 1.5e-300, float("nan"), None, "a,\"b\"\u00e9"], "a": (x, {"y": 1, "b": 2})}
+
+
+def test_a_record_encoded_in_the_worker_is_the_journal_line_of_before(tmp_path) -> None:
+    """The journal line of a case encoded where it ran has the bytes json.dumps gave for the
+    whole record (old journals resume, new ones read the same), and the kept data is what a
+    reader of the file gets back."""
+    with Journal(tmp_path, "t", {"p": 1}) as jr:
+        for x in (1, 2):
+            jr.add_encoded(f"k\"{x}", *encoded(_record, x))
+        jr.add("plain", _record(3))
+        kept = dict(jr.records)
+    lines = (tmp_path / "journal.jsonl").read_text(encoding="utf-8").splitlines()[1:]
+    want = [json.dumps({"type": "record", "key": k, "data": _record(x)}, sort_keys=True,
+                       separators=(",", ":"), allow_nan=True)
+            for k, x in (('k"1', 1), ('k"2', 2), ("plain", 3))]
+    assert lines == want
+    again = Journal(tmp_path, "t", {"p": 1}).records
+    assert json.dumps(again, allow_nan=True) == json.dumps(kept, allow_nan=True)
+    assert kept['k"1']["a"] == [1, {"b": 2, "y": 1}]  # tuples read back as lists, keys sorted
