@@ -411,7 +411,7 @@ def _scaling(work: Callable[..., float], rows: int, reps: int, dask: bool,
                 with cluster as address:
                     from distributed import Client
 
-                    with Client(address) as c:  # warm-up: the workers import the studies
+                    with Client(address) as c:  # warm-up: imports and a first short run
                         c.run(warm)
                     td.append(work(scheduler=address))
                 pids += cluster.pids

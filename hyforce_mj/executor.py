@@ -218,9 +218,9 @@ def _json(obj: Any) -> str:
 
 
 def encoded(fn: Callable[[T], Any], task: T) -> tuple[str, Any]:
-    """``fn(task)`` as its journal text and that text read back, made where the task ran (a
-    worker, in parallel: 3400 numbers' text is ~2 ms, which the parent would otherwise spend
-    once per task of every worker)."""
+    """``fn(task)`` as its journal text and that text read back, made where the task ran: in
+    the workers, in parallel (a 200-start basin block: ~2 ms of ``dumps`` and ~1.3 ms of
+    ``loads``, which the parent would otherwise spend for every worker's every task)."""
     text = _json(fn(task))
     return text, json.loads(text)
 
@@ -246,10 +246,11 @@ def batches(n_tasks: int, slots: int) -> list[list[int]]:
     batch. More (a map's blocks): guided self-scheduling, each batch ``ceil(left / m)``
     tasks (``m = 2 slots``), so the first are large and the last single tasks even out the
     end; each batch takes the tasks every ``m``-th (strided), so it mixes the cheap and the
-    costly parts of a study. A Dask task costs ~10 ms of scheduling and messaging (the
-    worker's event loop waits for the GIL its computing thread holds), which 150 basin
-    blocks of ~60 ms would pay 150 times; 15 batches pay it 15 times. Results are the same
-    either way; a batch is journaled when it ends."""
+    costly parts of a study. Each Dask task pays scheduling and messages (and the worker's
+    event loop takes the GIL from its computing thread for each): the 100 x 100 x 3 basin
+    map, 150 blocks of ~60 ms, took 6.0 s on 2 workers one block per task and 4.8-4.9 s in
+    these 15 batches (benchmarks/README.md). Results are the same either way; a batch is
+    journaled when it ends."""
     m = 2 * max(1, slots)
     if n_tasks <= SINGLE_TASKS_PER_SLOT * max(1, slots):
         return [[i] for i in range(n_tasks)]
