@@ -51,10 +51,14 @@ def default_workers() -> int:
                else (os.cpu_count() or 1))
 
 
+def _json(obj: Any) -> str:
+    """The journal's JSON text: sorted keys, no spaces, floats by repr (NaN allowed)."""
+    return json.dumps(obj, sort_keys=True, separators=(",", ":"), allow_nan=True)
+
+
 def fingerprint(obj: Any) -> str:
-    """sha256 of the canonical JSON of ``obj`` (sorted keys, floats by repr)."""
-    text = json.dumps(obj, sort_keys=True, separators=(",", ":"), allow_nan=True)
-    return hashlib.sha256(text.encode()).hexdigest()
+    """sha256 of the canonical JSON of ``obj`` (:func:`_json`: sorted keys, floats by repr)."""
+    return hashlib.sha256(_json(obj).encode()).hexdigest()
 
 
 def check_workers(workers: int | None, field: str = "workers") -> None:
@@ -210,11 +214,6 @@ def run_journaled(fn: Callable[[T], R], todo: Sequence[T], keys: Sequence[str], 
     finally:
         bar.close()
     return time.perf_counter() - t0
-
-
-def _json(obj: Any) -> str:
-    """The journal's JSON text: sorted keys, no spaces, floats by repr (NaN allowed)."""
-    return json.dumps(obj, sort_keys=True, separators=(",", ":"), allow_nan=True)
 
 
 def encoded(fn: Callable[[T], Any], task: T) -> tuple[str, Any]:
