@@ -267,7 +267,9 @@ def part_figures(ctx: Context) -> str:
     from hyforce_mj import figures
 
     table = ctx.out / "table1" / "table.csv"
-    paths = figures.gallery(ctx.img, figures.NOMINAL, table if table.is_file() else None)
+    made = figures.gallery(ctx.out / "figures", figures.NOMINAL,
+                           table if table.is_file() else None)
+    paths = [_copy(p, ctx.img / p.name) for p in made]  # docs/img: the repository's figures
     return "\n".join(f"- `{p}`" for p in paths) + "\n"
 
 

@@ -331,7 +331,7 @@ def basin(scenario: Scenario | str | Path, params: BasinParams | None = None,
           figures: bool = True, *, limits: Limits | None = None,
           max_rows: float | None = None, max_steps: float | None = None,
           max_runs: float | None = None,
-          announce: Callable[[Estimate], None] | None = None) -> BasinResult:
+          announce: Callable[[Estimate], None] | None = None, force: bool = False) -> BasinResult:
     """The no-bounce map of ``params`` on ``scenario`` (module docstring).
 
     With ``out``: journaled in ``out/journal.jsonl`` (an interrupted map resumes with the same
@@ -384,14 +384,17 @@ def basin(scenario: Scenario | str | Path, params: BasinParams | None = None,
     res = run_study(BasinResult, "basin", "task", cells, tasks, [t.key for t in tasks],
                     {"scenario_hash": fingerprint(raw), **asdict(params)}, make, out,
                     "basin", workers, scheduler, progress,
-                    None if announce is None else lambda todo, n: announce(est * (todo / n)))
+                    None if announce is None else lambda todo, n: announce(est * (todo / n)),
+                    force=force, extra=[f"basin_{law}.png" for law in params.laws] if figures else [])
     if out is not None and figures:
+        from .outfolder import writing
         from .plots import basin_map
 
-        for law in params.laws:
-            basin_map(res.status(law), params.x1, params.x2, _portrait(raw, law, params),
-                      res.summary[law], _impact(res, law), Path(out) / f"basin_{law}.png",
-                      f"{law} ({plant})")
+        with writing(out, "basin.out", "basin", force=force) as tmp:
+            for law in params.laws:
+                basin_map(res.status(law), params.x1, params.x2, _portrait(raw, law, params),
+                          res.summary[law], _impact(res, law), tmp / f"basin_{law}.png",
+                          f"{law} ({plant})")
     return res
 
 

@@ -36,7 +36,7 @@ from pathlib import Path
 from typing import Any, TypeVar
 
 from .errors import InputError, OutputError, RunError
-from .results import atomic_write_text, check_output, dumps
+from .results import dumps
 from .table import Table
 
 T = TypeVar("T")
@@ -320,6 +320,9 @@ class Journal:
         if self.path is not None and self.path.exists():
             self._load(verb)
         else:
+            from .outfolder import record
+
+            record(self.dir, [JOURNAL], verb)  # ours from its first byte (outfolder)
             self._fd = self._open()
             self._append(header)
 
@@ -407,14 +410,21 @@ Tables = Callable[[dict[str, Any]], tuple[Table, str, dict[str, Any]]]
 def run_study(result: type[S], verb: str, unit: str, fn: Callable[[T], Any], tasks: Sequence[T],
               keys: Sequence[str], params: dict[str, Any], tables: Tables,
               out: str | Path | None, stem: str, workers: int | None, scheduler: str | None,
-              progress: bool, start: Callable[[int, int], None] | None = None) -> S:
+              progress: bool, start: Callable[[int, int], None] | None = None, *,
+              force: bool = False, extra: Sequence[str] = ()) -> S:
     """Journal ``params`` in ``out`` (or memory), compute the tasks whose key is not there
     yet, build ``tables(records)`` from all of them and, with ``out``, write
-    ``out/STEM.csv``, ``.md``, ``.json``. Input errors name ``<verb>.workers`` etc.
-    ``start(todo, total)`` is called once the journal is open, before the first task."""
+    ``out/STEM.csv``, ``.md``, ``.json`` beside the folder's other files (``outfolder``: a
+    folder holding files hyforce did not write is refused before any work unless ``force``;
+    ``extra``: other files the study will write there, checked with them).
+    Input errors name ``<verb>.workers`` etc. ``start(todo, total)`` is called once the
+    journal is open, before the first task."""
+    from .outfolder import claim, writing
+
     check_workers(workers, f"{verb}.workers")
     if out is not None:
-        check_output(out, f"{verb}.out", inside=True)  # before any work: exit 2, one line
+        claim(out, f"{verb}.out", force=force,  # before any work: exit 2, one line
+              names=(JOURNAL, f"{stem}.csv", f"{stem}.md", f"{stem}.json", *extra))
     with Journal(out, verb, params) as jr:
         todo = [i for i, k in enumerate(keys) if k not in jr]
         if start is not None:
@@ -423,8 +433,8 @@ def run_study(result: type[S], verb: str, unit: str, fn: Callable[[T], Any], tas
                                 workers, scheduler, verb, unit, len(tasks), progress)
         table, md, meta = tables(jr.records)
     if out is not None:
-        folder = Path(out)
-        atomic_write_text(folder / f"{stem}.csv", table.to_csv())
-        atomic_write_text(folder / f"{stem}.md", md)
-        atomic_write_text(folder / f"{stem}.json", dumps(meta) + "\n")
+        with writing(out, f"{verb}.out", verb, force=force) as tmp:
+            (tmp / f"{stem}.csv").write_text(table.to_csv())
+            (tmp / f"{stem}.md").write_text(md)
+            (tmp / f"{stem}.json").write_text(dumps(meta) + "\n")
     return result(table, md, meta, elapsed, len(todo))

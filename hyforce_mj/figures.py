@@ -282,16 +282,27 @@ def same_design(a: dict[str, Any] | None, b: dict[str, Any] | None) -> bool:
 
 
 def gallery(out: str | Path, scenario: str | Path = NOMINAL, sweep: str | Path | None = None,
-            progress: Callable[[int, int], None] | None = None) -> list[Path]:
-    """fig7.png, fig8.png, fig9.png, timeseries.png (and sweep.png) in ``out`` (reduced plant);
-    ``progress(done, total)`` after each figure."""
+            progress: Callable[[int, int], None] | None = None, *, force: bool = False
+            ) -> list[Path]:
+    """fig7.png, fig8.png, fig9.png, timeseries.png (and sweep.png) in ``out`` (reduced plant),
+    each whole, beside the folder's other files (``outfolder.writing``: others' files there
+    need ``force``); ``progress(done, total)`` after each figure."""
+    from .outfolder import claim, writing
+
     if not resolve(scenario).is_file():
         raise InputError("figures.scenario", f"no such file: {scenario}")
+    names = ["fig7.png", "fig8.png", "fig9.png", "timeseries.png"] + (["sweep.png"] if sweep else [])
+    claim(out, "figures.out", force=force, names=names)  # before any work
     sc = load(scenario)
     if sc.plant.kind != "reduced":
         sc = sc.with_values(plant={"kind": "reduced"})
-    d = Path(out)
-    d.mkdir(parents=True, exist_ok=True)
+    with writing(out, "figures.out", "figures", force=force) as d:
+        names = [p.name for p in _gallery(d, sc, sweep, progress)]
+    return [Path(out) / n for n in names]
+
+
+def _gallery(d: Path, sc: Scenario, sweep: str | Path | None,
+             progress: Callable[[int, int], None] | None) -> list[Path]:
     total = 5 if sweep is not None else 4
     report = progress or (lambda done, total: None)
     report(0, total)

@@ -223,14 +223,20 @@ def figure(res: LawsResult, path: str | Path) -> Path:
     return Path(path)
 
 
-def write(res: LawsResult, out: str | Path) -> list[Path]:
-    """``out/laws.csv``, ``laws.md``, ``laws.json``, ``laws.png``, written whole (atomic)."""
-    from .results import atomic_dir, dumps
+FILES = ("laws.csv", "laws.md", "laws.json", "laws.png")  #: what ``write`` writes
+
+
+def write(res: LawsResult, out: str | Path, *, force: bool = False) -> list[Path]:
+    """``out/laws.csv``, ``laws.md``, ``laws.json``, ``laws.png``, each written whole beside
+    the folder's other files (``outfolder.writing``: refused if it holds others' files,
+    unless ``force``)."""
+    from .outfolder import writing
+    from .results import dumps
 
     out = Path(out)
-    with atomic_dir(out) as tmp:
+    with writing(out, "laws.out", "laws", force=force) as tmp:
         (tmp / "laws.csv").write_text(res.table.to_csv())
         (tmp / "laws.md").write_text(res.markdown)
         (tmp / "laws.json").write_text(dumps(res.to_dict()) + "\n")
         figure(res, tmp / "laws.png")
-    return [out / n for n in ("laws.csv", "laws.md", "laws.json", "laws.png")]
+    return [out / n for n in FILES]

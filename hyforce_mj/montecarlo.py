@@ -274,7 +274,8 @@ def montecarlo(scenario: Scenario | str | Path, params: MCParams,
                scheduler: str | None = None, progress: bool = False, *,
                limits: Limits | None = None, max_rows: float | None = None,
                max_steps: float | None = None, max_runs: float | None = None,
-               announce: Callable[[Estimate], None] | None = None) -> MonteCarloResult:
+               announce: Callable[[Estimate], None] | None = None,
+               force: bool = False) -> MonteCarloResult:
     """Run the Monte Carlo of ``params`` on ``scenario``.
 
     With ``out``: journaled in ``out/journal.jsonl`` (resumable; a journal of other
@@ -292,4 +293,5 @@ def montecarlo(scenario: Scenario | str | Path, params: MCParams,
                      [t.key for t in tasks], {"scenario_hash": fingerprint(raw), **params.journal()},
                      lambda recs: tables(params, recs), out, "montecarlo", workers, scheduler,
                      progress,
-                     None if announce is None else lambda todo, n: announce(est * (todo / n)))
+                     None if announce is None else lambda todo, n: announce(est * (todo / n)),
+                     force=force)

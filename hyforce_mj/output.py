@@ -15,32 +15,37 @@ from typing import Any
 import numpy as np
 
 from .budget import Estimate, Limits, estimate_run
-from .results import atomic_dir, check_output, dumps, naming, read_trajectory, trajectory_csv
+from .outfolder import claim, writing
+from .results import dumps, naming, read_trajectory, trajectory_csv
 from .run import RunResult
 from .scenario import Scenario
 from .trajectory import COLUMNS, Trace
 
+FILES = ("summary.json", "trajectory.csv", "jumps.csv", "phase.png", "timeseries.png")  #: a run's
 CSV_ROWS = 4096  #: rows read back from the trace and formatted per write (256 KB, ~0.7 MB text)
 
 
 def prepare_run(sc: Scenario, out: str | Path, plant: str | None = None,
-                limits: Limits | None = None) -> Estimate:
+                limits: Limits | None = None, *, force: bool = False) -> Estimate:
     """Before a run whose folder goes to ``out``: its estimate, refused above ``limits``
-    (``budget.LimitError`` naming ``run.duration``), then ``out`` checked writable with room
-    for the estimated bytes (``InputError`` on ``run.out`` naming the path and the reason).
-    Both exit 2; nothing is created."""
+    (``budget.LimitError`` naming ``run.duration``), then ``out`` claimed (``outfolder.claim``:
+    writable, room for the estimated bytes, no files of others there unless ``force``;
+    ``InputError`` on ``run.out`` naming the path and the reason). Both exit 2; nothing is
+    created."""
     est = estimate_run(sc, plant).check(limits)
-    check_output(out, "run.out", need_bytes=est.bytes)
+    claim(out, "run.out", force=force, need_bytes=est.bytes, names=FILES)
     return est
 
 
-def write_run(res: RunResult, out: str | Path) -> dict[str, Any]:
-    """Write the run folder whole (or not at all); return the summary.json object. An OS
+def write_run(res: RunResult, out: str | Path, *, force: bool = False) -> dict[str, Any]:
+    """Write the run's files into ``out`` (``outfolder.writing``: staged, then each file
+    replaces only its namesake written by hyforce; other files in ``out`` are kept, and a
+    folder holding them is refused unless ``force``); return the summary.json object. An OS
     error while writing (no space left, ...) is an ``errors.OutputError`` naming the file
     (as ``out/NAME``) and the reason; ``out`` is then left as it was."""
     summary = res.summary.to_dict()
     out = Path(out)
-    with atomic_dir(out) as tmp:
+    with writing(out, "run.out", "run", force=force) as tmp:
         with naming(out / "summary.json"):
             (tmp / "summary.json").write_text(dumps(summary) + "\n")
         with naming(out / "trajectory.csv"), \

@@ -3,7 +3,7 @@
 A run folder holds ``summary.json`` (headline numbers, design, provenance),
 ``trajectory.csv`` (columns ``trajectory.COLUMNS``: t [s], j, x1 [mm], x2 [mm/s],
 fc [N] true force, fm [N] measured force, q, u [N]), ``jumps.csv`` and the figures.
-The folder is assembled under a temporary name and renamed into place.
+Folders are written by :mod:`hyforce_mj.outfolder` (beside a user's files, never over them).
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ from .errors import InputError, OutputError
 from .trajectory import COLUMNS
 from .versions import versions
 
-__all__ = ["atomic_dir", "atomic_write_text", "check_output", "dumps", "naming",
+__all__ = ["atomic_write_text", "check_output", "dumps", "naming",
            "read_trajectory", "trajectory_csv", "versions"]
 
 
@@ -150,36 +150,3 @@ def read_trajectory(path: str | Path) -> np.ndarray:
     """Rows of a trajectory.csv as an (N, len(COLUMNS)) float array."""
     arr = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
     return arr
-
-
-@contextlib.contextmanager
-def atomic_dir(target: str | Path) -> Iterator[Path]:
-    """Build a folder under a temporary name; on success it replaces ``target`` whole.
-    An OS error while building or renaming it (no space left, read-only, permission) is an
-    ``OutputError`` naming the file and the reason; the temporary folder is removed and
-    ``target`` is left as it was (absent, or the previous folder whole)."""
-    target = Path(target)
-    try:
-        target.parent.mkdir(parents=True, exist_ok=True)
-        tmp = Path(tempfile.mkdtemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp"))
-        os.chmod(tmp, 0o777 & ~_umask())  # mkdtemp's 0700 -> what mkdir would give
-    except OSError as e:
-        raise _output_error(e, target) from e
-    try:
-        yield tmp
-        if target.exists():
-            old = target.with_name(f".{target.name}.old-{os.getpid()}")
-            os.replace(target, old)
-            try:
-                os.replace(tmp, target)
-            except BaseException:
-                os.replace(old, target)  # the previous folder back, whole
-                raise
-            shutil.rmtree(old, ignore_errors=True)
-        else:
-            os.replace(tmp, target)
-    except BaseException as e:
-        shutil.rmtree(tmp, ignore_errors=True)
-        if isinstance(e, OSError):
-            raise _output_error(e, target) from e
-        raise

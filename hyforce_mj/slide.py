@@ -34,7 +34,8 @@ import numpy as np
 from .arm.sliding import DEFINITIONS, samples
 from .compare import agreement, arm_scenario
 from .errors import InputError, RunError
-from .results import atomic_dir, dumps, versions
+from .outfolder import writing
+from .results import dumps, versions
 from .run import RunResult, run
 from .scenario import Scenario, to_dict
 from .trajectory import COLUMNS
@@ -417,10 +418,15 @@ def figures(st: Study, folder: str | Path) -> list[Path]:
     return out
 
 
-def write(st: Study, out: str | Path) -> list[Path]:
-    """``slide.json``, ``slide.csv``, ``slide.md`` and the figures in ``out``, whole."""
+#: what ``write`` writes (and ``default_rows.png`` with the ablation's runs)
+FILES = ("slide.json", "slide.csv", "slide.md", "force.png", "path.png", "tracking.png")
+
+
+def write(st: Study, out: str | Path, *, force: bool = False) -> list[Path]:
+    """``slide.json``, ``slide.csv``, ``slide.md`` and the figures in ``out``, each whole,
+    beside the folder's other files (``outfolder.writing``; others' files: ``force``)."""
     out = Path(out)
-    with atomic_dir(out) as tmp:
+    with writing(out, "slide.out", "slide", force=force) as tmp:
         (tmp / "slide.json").write_text(dumps(st.summary()) + "\n")
         (tmp / "slide.csv").write_text(csv(st))
         (tmp / "slide.md").write_text(markdown(st))

@@ -370,7 +370,7 @@ def sweep(scenario: Scenario | str | Path, params: SweepParams, out: str | Path 
           progress: bool = False, *, limits: Limits | None = None,
           max_rows: float | None = None, max_steps: float | None = None,
           max_runs: float | None = None,
-          announce: Callable[[Estimate], None] | None = None) -> SweepResult:
+          announce: Callable[[Estimate], None] | None = None, force: bool = False) -> SweepResult:
     """Run the sweep of ``params`` on ``scenario`` (design = "auto" required).
 
     With ``out``: journaled in ``out/journal.jsonl`` (an interrupted sweep resumes with the
@@ -392,4 +392,5 @@ def sweep(scenario: Scenario | str | Path, params: SweepParams, out: str | Path 
                      {"scenario_hash": fingerprint(raw), **asdict(params)},
                      lambda recs: tables(params, recs, raw), out, "table", workers, scheduler,
                      progress,
-                     None if announce is None else lambda todo, n: announce(est * (todo / n)))
+                     None if announce is None else lambda todo, n: announce(est * (todo / n)),
+                     force=force)

@@ -38,7 +38,7 @@ import numpy as np
 from .budget import Estimate, Hint, Limits, estimate_frames, estimate_run
 from .budget import limits as make_limits
 from .errors import InputError, OutputError
-from .results import check_output
+from .outfolder import claim_file, record
 from .scenario import Scenario, as_scenario
 
 if TYPE_CHECKING:
@@ -388,17 +388,18 @@ class FrameSink:
             self.renderer.close()
             if ok:
                 os.replace(self.tmp, self.out)
+                record(self.out.parent, [self.out.name], "video")  # ours (outfolder)
             else:
                 self.tmp.unlink(missing_ok=True)
 
 
-def _out_path(out: str | Path) -> Path:
+def _out_path(out: str | Path, force: bool = False) -> Path:
     p = Path(out)
     if p.suffix.lower() != ".mp4":
         raise InputError("video.out", f"must end in .mp4, got {str(out)!r}")
     if p.is_dir():
         raise InputError("video.out", f"is a folder: {p}")
-    check_output(p, "video.out", folder=False)  # a bad path: one line, before any work
+    claim_file(p, "video.out", force=force)  # a bad path, another's file: one line, first
     return p
 
 
@@ -425,17 +426,19 @@ def export(scenario: str | Path | Scenario, out: str | Path, opts: VideoOptions 
            progress: bool = False, *, limits: Limits | None = None,
            max_frames: float | None = None, max_rows: float | None = None,
            max_steps: float | None = None,
-           announce: Callable[[Estimate], None] | None = None) -> VideoResult:
+           announce: Callable[[Estimate], None] | None = None,
+           force: bool = False) -> VideoResult:
     """Run ``scenario`` (a ``Scenario`` or a TOML path) and write its film to ``out`` (.mp4);
     see the module docstring. ``progress``: a frame bar on stderr. Before any work the film's
     cost (:func:`estimate`: frames, the run's rows and physics steps) is refused above
-    ``limits`` (``max_frames=`` ... raise one; exit 2) and ``out`` checked writable; then
+    ``limits`` (``max_frames=`` ... raise one; exit 2) and ``out`` checked writable (an
+    existing file not written by hyforce is replaced only with ``force``); then
     ``announce(estimate)`` is called if given."""
     t_start = time.perf_counter()
     opts = opts or VideoOptions()
     sc = as_scenario(scenario)
     lim = make_limits(limits, max_frames=max_frames, max_rows=max_rows, max_steps=max_steps)
-    path = _out_path(out)  # a bad path first (one line, exit 2)
+    path = _out_path(out, force)  # a bad path first (one line, exit 2)
     est = estimate(sc, opts)
     est.check(lim)
     try:

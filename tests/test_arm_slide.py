@@ -394,6 +394,19 @@ def test_study_writes_tables_and_figures(tmp_path: Path) -> None:
     for png in ("force.png", "path.png", "tracking.png"):
         with Image.open(tmp_path / "slide" / png) as im:
             assert im.format == "PNG" and len(np.unique(np.asarray(im.convert("L")))) > 20
+    # a user's folder (issue 25): refused without force, kept byte for byte with it
+    mine = tmp_path / "paper"
+    (mine / "figs").mkdir(parents=True)
+    (mine / "paper.tex").write_text("draft\n")
+    (mine / "figs" / "a.pdf").write_bytes(b"pdf")
+    with pytest.raises(InputError, match="paper.tex"):
+        write(st, mine)
+    assert sorted(p.name for p in mine.iterdir()) == ["figs", "paper.tex"]
+    write(st, mine, force=True)
+    assert (mine / "paper.tex").read_text() == "draft\n"
+    assert (mine / "figs" / "a.pdf").read_bytes() == b"pdf"
+    assert {p.name for p in mine.iterdir() if not p.name.startswith(".")} == \
+        {"figs", "paper.tex", *(f.name for f in files)}
     with pytest.raises(InputError, match="task.path"):
         study(load(ROOT / "scenarios" / "arm_slide_static.toml"))
 

@@ -130,7 +130,8 @@ def test_cli_writes_the_table_and_refuses_bad_flags(tmp_path: Path,
                   .replace("duration = 10.0", "duration = 2.0"))
     out = tmp_path / "laws"
     assert main(["laws", str(sc), "--laws", "hybrid,guarded", "--out", str(out)]) == 0
-    assert sorted(p.name for p in out.iterdir()) == ["laws.csv", "laws.json", "laws.md", "laws.png"]
+    assert sorted(p.name for p in out.iterdir()) == [".hyforce-files.json", "laws.csv",
+                                                     "laws.json", "laws.md", "laws.png"]
     csv = (out / "laws.csv").read_text().splitlines()
     assert csv[0].startswith("law,plant,sigma,runs,impact_velocity,peak_force,overshoot")
     assert len(csv) == 3 and csv[1].startswith("hybrid,reduced,0.0,1,")

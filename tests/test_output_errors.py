@@ -173,7 +173,7 @@ def test_disk_fills_while_journaling_a_study(tmp_path: Path, capsys, monkeypatch
     assert main(argv) == 3
     assert _one_line(capsys) == (f"hyforce: error: cannot write {out}/journal.jsonl: No space "
                                  "left on device")
-    assert [p.name for p in out.iterdir()] == ["journal.jsonl"]  # the header: resumable
+    assert sorted(p.name for p in out.iterdir()) == [".hyforce-files.json", "journal.jsonl"]
     monkeypatch.undo()
     assert main(argv) == 0  # the same command resumes once there is room
     assert (out / "montecarlo.csv").is_file()

@@ -190,11 +190,12 @@ def test_result_files_follow_the_umask(tmp_path: Path) -> None:
     import os
     import stat
 
-    from hyforce_mj.results import atomic_dir, atomic_write_text
+    from hyforce_mj.outfolder import writing
+    from hyforce_mj.results import atomic_write_text
 
     old = os.umask(0o022)
     try:
-        with atomic_dir(tmp_path / "run") as d:
+        with writing(tmp_path / "run", "run.out", "test") as d:
             (d / "x.txt").write_text("x")
         atomic_write_text(tmp_path / "run" / "y.txt", "y")
     finally:
@@ -220,8 +221,11 @@ def test_killed_run_leaves_whole_folder_or_none(tmp_path: Path) -> None:
         if pr.poll() is None:
             os.kill(pr.pid, signal.SIGKILL)
         pr.wait()
-        if out.exists():
-            names = sorted(p.name for p in out.iterdir())
+        # the results whole, or none (a kill while staging leaves the hidden stage, removed
+        # by the next write: tests/test_data_safety.py)
+        names = sorted(p.name for p in out.iterdir() if not p.name.startswith(".hyforce-")) \
+            if out.exists() else []
+        if names:
             assert names == ["jumps.csv", "phase.png", "summary.json", "timeseries.png",
                              "trajectory.csv"]
             json.loads((out / "summary.json").read_text())

@@ -249,7 +249,9 @@ def test_resumes_a_journal_of_the_previous_version(tmp_path):
     for f in ("journal.jsonl", "paper_nominal.toml"):
         shutil.copy(OLD / f, tmp_path / f)
     sc = hy.load(tmp_path / "paper_nominal.toml")
-    res = hy.sweep(sc, hy.SweepParams(ke=(1.0, 50.0)), tmp_path, workers=1)
+    with pytest.raises(hy.InputError, match=r"paper_nominal\.toml.*--force"):  # the user's file
+        hy.sweep(sc, hy.SweepParams(ke=(1.0, 50.0)), tmp_path, workers=1)
+    res = hy.sweep(sc, hy.SweepParams(ke=(1.0, 50.0)), tmp_path, workers=1, force=True)
     assert res.computed == 0
     assert (tmp_path / "table.md").read_bytes() == (OLD / "table.md").read_bytes()
     new_json = json.loads((tmp_path / "table.json").read_text())

@@ -73,9 +73,10 @@ def _field(e: InputError, verb: str | None) -> str:
 def _message(e: InputError, verb: str | None) -> str:
     """The error's message with the domain names the verb maps as the flags the user typed
     (``or raise limits.max_rows`` -> ``or pass --max-rows``; ``montecarlo.runs`` ->
-    ``--runs``) in a limit's refusal."""
+    ``--runs``) in a limit's refusal; an output folder's ``force=True`` (hyforce_mj.outfolder)
+    is the flag ``--force`` of every verb that writes."""
     if not isinstance(e, LimitError):
-        return e.message
+        return e.message.replace("force=True", "--force")
     flags: dict[str, str] = next((v.FLAGS for v in VERBS if v.NAME == verb), {})
     msg = e.message
     for name in sorted(flags, key=len, reverse=True):

@@ -134,11 +134,21 @@ def verb(sub: Any, name: str, summary: str, example: str) -> argparse.ArgumentPa
     return p
 
 
+FORCE_HELP = ("write into an --out folder that holds files hyforce did not write (they are "
+              "kept: only hyforce's own files there are ever replaced)")
+
+
+def force_option(p: argparse.ArgumentParser, help: str = FORCE_HELP) -> None:
+    """``--force``: see :mod:`hyforce_mj.outfolder` (never replaces a file of someone else)."""
+    p.add_argument("--force", action="store_true", help=help)
+
+
 def study_options(p: argparse.ArgumentParser) -> None:
-    """Options of the journaled studies (sweep, montecarlo)."""
+    """Options of the journaled studies (sweep, montecarlo, basin)."""
     p.add_argument("scenario", help="scenario TOML file")
     p.add_argument("--out", required=True, help="output folder (journal + tables); rerun the "
                                                 "same command to resume an interrupted study")
+    force_option(p)
     p.add_argument("--workers", type=integer("workers", minimum=1), default=None,
                    help="processes (default: all cores)")
     p.add_argument("--scheduler", default=None,
@@ -159,6 +169,7 @@ def json_options(p: argparse.ArgumentParser, what: str) -> None:
     """``--out FILE`` (also write the JSON there) and ``--json`` (print it): ``emit``'s pair."""
     p.add_argument("--out", default=None, help="also write the JSON to this file")
     p.add_argument("--json", action="store_true", help=f"print the {what} as one JSON object")
+    force_option(p, "replace an --out FILE that hyforce did not write")
 
 
 #: the limits a verb may raise: flag -> (Limits field, help); errors name ``limits.<field>``

@@ -83,7 +83,7 @@ def cmd(a: argparse.Namespace) -> int:
     params = BasinParams(x1=a.x1, x2=a.x2, laws=a.laws, plant=a.plant, duration=a.duration,
                          early_stop=not a.no_early_stop, block=a.block)
     res = basin(sc, params, a.out, a.workers, a.scheduler, enabled(a),
-                figures=not a.no_figures, limits=limits_of(a), announce=announce)
+                figures=not a.no_figures, limits=limits_of(a), announce=announce, force=a.force)
     n = params.x1[2] * params.x2[2]
     print(f"basin: {n} starts x {len(params.laws)} laws, computed {res.computed} tasks in "
           f"{res.elapsed_s:.1f} s; {a.out}/basin.csv, .md, .json"

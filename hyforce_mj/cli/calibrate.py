@@ -32,9 +32,9 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
 def cmd(a: argparse.Namespace) -> int:
     from ..arm.calibration import calibrate
 
-    check_out(a.out)
+    check_out(a.out, force=a.force)
     cal = calibrate(a.robot, a.ke, a.be, timestep=a.timestep)
-    if not emit(asdict(cal), a.out, a.json):
+    if not emit(asdict(cal), a.out, a.json, NAME, a.force):
         print(f"press test on the {cal.robot}, timestep {cal.timestep:g} s, {cal.n_samples} samples")
         print(f"  ke: target {cal.ke_target:g} N/mm, identified {cal.ke_identified:.6g} "
               f"({100 * cal.ke_error:+.4f} %)")

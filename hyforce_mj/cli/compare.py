@@ -30,11 +30,11 @@ def cmd(a: argparse.Namespace) -> int:
     from ..compare import compare
     from ..scenario import load
 
-    check_out(a.out)
+    check_out(a.out, force=a.force)
     sc = load(a.scenario)
     with fraction_bar(enabled(a), f"compare {sc.name}") as progress:
         res = compare(sc, duration=a.duration, progress=progress)
-    if not emit(res, a.out, a.json):
+    if not emit(res, a.out, a.json, NAME, a.force):
         print(f"{res['scenario']}: reduced vs arm at {res['sample_time']:g} s control period")
         print(f"  max |dx1| = {res['max_dx']:.3g} mm = {100 * res['max_dx_rel']:.3g} % of fd/ke")
         print(f"  max |dfc| = {res['force_err']:.3g} N = {100 * res['force_err_rel']:.3g} % of fd "

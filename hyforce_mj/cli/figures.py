@@ -6,7 +6,7 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from .args import verb
+from .args import force_option, verb
 from .output import check_out
 from .progress import add_options, count_bar, enabled
 
@@ -19,6 +19,7 @@ FLAGS = {"figures.sweep": "--sweep", "figures.runs": "--runs", "figures.scenario
 def add_parser(sub: Any) -> argparse.ArgumentParser:
     p = verb(sub, NAME, SUMMARY, EXAMPLE)
     p.add_argument("--out", required=True, help="output folder")
+    force_option(p)
     p.add_argument("--scenario", default=None,
                    help="scenario TOML (default: scenarios/paper_nominal.toml)")
     p.add_argument("--sweep", default=None, help="a sweep's table.csv: also draw sweep.png")
@@ -31,14 +32,17 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
 
 def cmd(a: argparse.Namespace) -> int:
     from .. import figures
+    from ..outfolder import writing
 
-    check_out(a.out, folder=True)
+    check_out(a.out, folder=True, force=a.force, names=("runs.png",) if a.runs else ())
     if a.runs:
-        Path(a.out).mkdir(parents=True, exist_ok=True)
-        paths = [figures.from_runs(a.runs, Path(a.out) / "runs.png")]
+        with writing(a.out, "--out", NAME, force=a.force) as tmp:
+            figures.from_runs(a.runs, tmp / "runs.png")
+        paths = [Path(a.out) / "runs.png"]
     else:
         with count_bar(enabled(a), "figures", "figure") as progress:
-            paths = figures.gallery(a.out, a.scenario or figures.NOMINAL, a.sweep, progress)
+            paths = figures.gallery(a.out, a.scenario or figures.NOMINAL, a.sweep, progress,
+                                    force=a.force)
     for p in paths:
         print(p)
     return 0

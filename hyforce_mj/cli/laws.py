@@ -5,14 +5,15 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from .args import integer, number, scenario_arg, verb
+from .args import force_option, integer, number, scenario_arg, verb
+from .output import check_out
 
 NAME = "laws"
 SUMMARY = ("compare control laws on one scenario: impact, peak force, overshoot, bounces, "
            "switches, false detections, time into the 5 % band, rms after")
 EXAMPLE = ("hyforce laws scenarios/paper_nominal.toml --laws "
            "hybrid,discontinuous,threshold,impedance,guarded,spott --out results/laws")
-FLAGS = {"laws.laws": "--laws", "laws.plant": "--plant", "laws.sigma": "--noise",
+FLAGS = {"laws.out": "--out", "laws.laws": "--laws", "laws.plant": "--plant", "laws.sigma": "--noise",
          "laws.runs": "--runs", "laws.seed": "--seed"}
 
 
@@ -38,6 +39,7 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     p.add_argument("--seed", type=integer("seed", minimum=0), default=None,
                    help="base seed (default: the scenario's noise.seed)")
     p.add_argument("--out", required=True, help="output folder (laws.csv, .md, .json, .png)")
+    force_option(p)
     p.add_argument("--json", action="store_true", help="print laws.json")
     p.set_defaults(func=cmd)
     return p
@@ -45,18 +47,19 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
 
 def cmd(a: argparse.Namespace) -> int:
     from ..errors import InputError
-    from ..laws import LawsParams, study, write
+    from ..laws import FILES, LawsParams, study, write
     from ..results import dumps
     from ..scenario import load
 
     if a.noise > 0 and a.runs is None:
         raise InputError("--runs", "required with --noise")
+    check_out(a.out, folder=True, force=a.force, names=FILES)  # before any work
     sc = load(a.scenario)
     params = LawsParams(laws=a.laws, plant=a.plant, sigma=a.noise,
                         runs=a.runs if a.runs is not None else 1,
                         seed=sc.noise.seed if a.seed is None else a.seed)
     res = study(sc, params)
-    files = write(res, a.out)
+    files = write(res, a.out, force=a.force)
     if a.json:
         print(dumps(res.to_dict()))
     else:

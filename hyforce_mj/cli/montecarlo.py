@@ -79,7 +79,7 @@ def study(a: argparse.Namespace, sigma: tuple[float, ...], laws: tuple[str, ...]
                       sample_time=sc.noise.sample_time if sc.noise.sample_time > 0 else 1e-3,
                       ke_range=box.get("ke_range"), be_range=box.get("be_range"))
     res = montecarlo(sc, params, a.out, a.workers, a.scheduler, enabled(a),
-                     limits=limits_of(a), announce=announce)
+                     limits=limits_of(a), announce=announce, force=a.force)
     print(f"montecarlo: {len(res.rows)} (law, sigma) rows, computed {res.computed}"
           f" runs in {res.elapsed_s:.1f} s; tables in {a.out}/montecarlo.csv, .md, .json")
     return 0

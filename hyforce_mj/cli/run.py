@@ -11,7 +11,7 @@ from ..errors import RunError
 from ..output import prepare_run, write_run
 from ..run import PLANTS, run
 from ..scenario import load
-from .args import announce, limit_flags, limit_options, limits_of, scenario_arg, verb
+from .args import announce, force_option, limit_flags, limit_options, limits_of, scenario_arg, verb
 from .output import print_json
 from .progress import add_options, enabled, fraction_bar
 
@@ -26,6 +26,7 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     p = verb(sub, NAME, SUMMARY, EXAMPLE)
     scenario_arg(p)
     p.add_argument("--out", default=None, help="output folder (default: results/<scenario name>)")
+    force_option(p)
     p.add_argument("--plant", choices=PLANTS, default=None,
                    help="override plant.kind (default: the scenario's)")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
@@ -39,14 +40,14 @@ def cmd(a: argparse.Namespace) -> int:
     sc = load(a.scenario)
     out = Path(a.out) if a.out else Path("results") / sc.name
     lim = limits_of(a)
-    est = prepare_run(sc, out, a.plant, lim)  # refused here (exit 2) before anything runs
+    est = prepare_run(sc, out, a.plant, lim, force=a.force)  # refused here (exit 2) before anything runs
     if est.notable:
         announce(est)
     with fraction_bar(enabled(a), f"run {sc.name}") as progress:
         res = run(sc, plant=a.plant, limits=lim, progress=progress)
     for note in res.scenario.notes:
         print(f"hyforce: note: {note}", file=sys.stderr)
-    summary = write_run(res, out)
+    summary = write_run(res, out, force=a.force)
     if a.json:
         print_json(summary)
     else:

@@ -7,14 +7,14 @@ import sys
 import time
 from typing import Any
 
-from .args import numbers, scenario_arg, verb
+from .args import force_option, numbers, scenario_arg, verb
 from .output import check_out
 
 NAME = "slide"
 SUMMARY = ("sliding study on the arm: the normal-force band, tangential tracking, false releases "
            "and creep for each speed and friction (plus mu = 0 and the static press)")
 EXAMPLE = "hyforce slide scenarios/arm_slide_v20_mu0p5.toml --speeds 20,50 --mu 0.2,0.5 --out results/slide"
-FLAGS = {"slide.speeds": "--speeds", "slide.mu": "--mu"}
+FLAGS = {"slide.speeds": "--speeds", "slide.mu": "--mu", "slide.out": "--out"}
 
 
 def add_parser(sub: Any) -> argparse.ArgumentParser:
@@ -28,6 +28,7 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
                    help="also run MuJoCo's default friction rows (friction damping = be, "
                         "impratio 1): the ablation")
     p.add_argument("--out", required=True, help="output folder (slide.json, .csv, .md, figures)")
+    force_option(p)
     p.add_argument("--json", action="store_true", help="print the JSON summary")
     p.add_argument("--no-progress", action="store_true", help="no progress lines on stderr")
     p.set_defaults(func=cmd)
@@ -37,9 +38,10 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
 def cmd(a: argparse.Namespace) -> int:
     from ..results import dumps
     from ..scenario import load
-    from ..slide import study, write
+    from ..slide import FILES, study, write
 
-    check_out(a.out, folder=True)
+    check_out(a.out, folder=True, force=a.force,
+              names=FILES + (("default_rows.png",) if a.default_rows else ()))
     t0 = time.monotonic()
 
     def progress(case: str) -> None:
@@ -47,7 +49,7 @@ def cmd(a: argparse.Namespace) -> int:
 
     st = study(load(a.scenario), a.speeds, a.mu, a.default_rows,
                progress=None if a.no_progress else progress)
-    files = write(st, a.out)
+    files = write(st, a.out, force=a.force)
     if a.json:
         print(dumps(st.summary()))
     else:

@@ -76,7 +76,7 @@ def cmd(a: argparse.Namespace) -> int:
     params = SweepParams(ke=a.ke, laws=a.laws or LAWS3, tol=a.tol if a.tol > 0 else math.inf,
                          rtol=a.rtol, plant=a.plant)
     res = sweep(sc, params, a.out, a.workers, a.scheduler, enabled(a),
-                limits=limits_of(a), announce=announce)
+                limits=limits_of(a), announce=announce, force=a.force)
     print(f"sweep: {len(params.ke)} ke x {len(params.laws)} laws, computed {res.computed} "
           f"cases in {res.elapsed_s:.1f} s; tables in {a.out}/table.csv, table.md, table.json")
     if res.monotone_violations:

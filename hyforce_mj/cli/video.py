@@ -8,7 +8,17 @@ import sys
 from typing import Any
 
 from ..video import PRESET_NAMES, VideoOptions
-from .args import announce, integer, limit_flags, limit_options, limits_of, number, scenario_arg, verb
+from .args import (
+    announce,
+    force_option,
+    integer,
+    limit_flags,
+    limit_options,
+    limits_of,
+    number,
+    scenario_arg,
+    verb,
+)
 from .progress import add_options, enabled
 
 NAME = "video"
@@ -25,6 +35,7 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     p = verb(sub, NAME, SUMMARY, EXAMPLE)
     scenario_arg(p)
     p.add_argument("--out", required=True, help="output FILE.mp4 (written atomically)")
+    force_option(p, "replace an --out FILE.mp4 that hyforce did not write")
     p.add_argument("--preset", default=_D.preset,
                    help=f"{' | '.join(PRESET_NAMES)}: fast has no shadows, reflections or skybox")
     p.add_argument("--width", type=integer("width"), default=_D.width, help="frame width [px]")
@@ -45,7 +56,7 @@ def cmd(a: argparse.Namespace) -> int:
     if signal.getsignal(signal.SIGTERM) is signal.SIG_DFL:  # killed: clean up the temporary file
         signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))
     r = export(a.scenario, a.out, opts, progress=enabled(a), limits=limits_of(a),
-               announce=announce)
+               announce=announce, force=a.force)
     print(f"{r.path}: {r.frames} frames {r.width}x{r.height} at {r.fps:g} fps ({r.duration:g} s, "
           f"{r.plant} plant); render {r.render_fps:.1f} frames/s, total {r.total_s:.1f} s")
     return 0
