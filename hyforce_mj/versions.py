@@ -2,7 +2,8 @@
 
 * ``hyforce_mj/lock.txt`` is the exact package set behind the README's numbers (a pip
   constraints file); :func:`lock_record` gives its sha256 and whether the installed packages
-  match it, for result files.
+  match it, for result files (absent optional packages, e.g. without ``[test]``, are no
+  mismatch).
 * The ranges declared in ``pyproject.toml`` are the ones CI tests (the lock at their lower end,
   the newest releases they allow in .ci/run's compatibility job). :func:`untested` lists the
   installed packages outside them; :func:`warn_untested` says so once per process, in one line
@@ -53,14 +54,57 @@ def locked() -> dict[str, str]:
     return out
 
 
+def _requirements(name: str, extras: frozenset[str] = frozenset()) -> list[Requirement] | None:
+    """Installed distribution ``name``'s requirements that apply here (its markers evaluated
+    for this interpreter, with ``extras`` on), or None if ``name`` is not installed."""
+    try:
+        texts = md.requires(name) or []
+    except md.PackageNotFoundError:
+        return None
+    out = []
+    for text in texts:
+        try:
+            req = Requirement(text)
+        except InvalidRequirement:
+            continue
+        if req.marker is None or any(req.marker.evaluate({"extra": e}) for e in ("", *extras)):
+            out.append(req)
+    return out
+
+
+@cache
+def required() -> frozenset[str]:
+    """Canonical names of what the installed hyforce-mj needs to run: its runtime requirements
+    and theirs, followed through the installed metadata (no extras of hyforce-mj's own). Empty
+    in a source tree that was not installed."""
+    seen: set[tuple[str, frozenset[str]]] = set()
+    todo = [(DISTRIBUTION, frozenset[str]())]
+    while todo:
+        name, extras = todo.pop()
+        if (_canon(name), extras) in seen:
+            continue
+        seen.add((_canon(name), extras))
+        for req in _requirements(name, extras) or []:
+            todo.append((req.name, frozenset(req.extras)))
+    return frozenset(n for n, _ in seen) - {_canon(DISTRIBUTION)}
+
+
 @cache
 def lock_record() -> dict[str, object]:
-    """``lock_sha256`` of the lock file and ``lock_match``: True if every locked package is
-    installed at its locked version, else the list of ``"name installed (locked X)"``."""
+    """``lock_sha256`` of the lock file and ``lock_match``: True if the installed packages agree
+    with the lock where it matters, else the list of ``"name installed (locked X)"``.
+
+    A difference that matters: a package of :func:`required` absent or at another version, or
+    any other locked package (the ``test`` and ``dask`` extras' set) installed at another
+    version. An absent optional package is not one (``pip install -c lock.txt -e .`` without
+    ``[test]`` matches)."""
     text = LOCK.read_bytes()
+    needed = required()
     diffs = []
     for name, ver in sorted(locked().items()):
         have = installed(name)
+        if have is None and name not in needed:
+            continue
         if have != ver:
             diffs.append(f"{name} {have or 'absent'} (locked {ver})")
     return {"lock_sha256": hashlib.sha256(text).hexdigest(),
@@ -81,18 +125,11 @@ def versions() -> dict[str, object]:
 @cache
 def untested() -> tuple[str, ...]:
     """One line per installed runtime dependency outside the declared (tested) range."""
-    try:
-        reqs = md.requires(DISTRIBUTION) or []
-    except md.PackageNotFoundError:  # a source tree that was not installed
+    reqs = _requirements(DISTRIBUTION)  # the runtime ones (no extra)
+    if reqs is None:  # a source tree that was not installed
         return ()
     lines = []
-    for text in reqs:
-        try:
-            req = Requirement(text)
-        except InvalidRequirement:
-            continue
-        if req.marker is not None and not req.marker.evaluate({"extra": ""}):
-            continue  # an extra's requirement
+    for req in reqs:
         have = installed(req.name)
         if have is None:
             lines.append(f"{req.name} is not installed (required {req.specifier})")
