@@ -44,7 +44,7 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-from .errors import ScenarioError
+from .errors import ScenarioError, suggest
 
 _U_KEYS = ("x1", "x2", "fc", "const")
 _MODE_KEYS = ("name", "u")
@@ -226,7 +226,7 @@ def _coefficients(where: str, value: Any) -> dict[str, float]:
     out: dict[str, float] = {}
     for k, v in value.items():
         if k not in _U_KEYS:
-            raise ScenarioError(f"{where}.{k}", f"unknown coefficient; valid: {', '.join(_U_KEYS)}")
+            raise ScenarioError(f"{where}.{k}", "unknown coefficient" + suggest(k, _U_KEYS, "valid"))
         if isinstance(v, bool) or not isinstance(v, (int, float)):
             raise ScenarioError(f"{where}.{k}", f"must be a number, got {type(v).__name__} {v!r}")
         if not math.isfinite(v):

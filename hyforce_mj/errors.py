@@ -2,6 +2,18 @@
 
 from __future__ import annotations
 
+import difflib
+from collections.abc import Sequence
+
+
+def suggest(key: str, valid: Sequence[str], listing: str = "valid keys") -> str:
+    """The tail of an "unknown ..." message: ``"; did you mean 'x'?"`` for the closest of
+    ``valid`` (difflib), else ``"; <listing>: a, b, ..."``."""
+    near = difflib.get_close_matches(key, list(valid), n=1)
+    if near:
+        return f"; did you mean '{near[0]}'?"
+    return f"; {listing}: {', '.join(valid)}"
+
 
 class HyforceError(Exception):
     """Base class of all errors the project raises on purpose."""

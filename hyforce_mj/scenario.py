@@ -44,7 +44,6 @@ model or arm) always presses on ``[environment]``, the truth; so does the sampli
 from __future__ import annotations
 
 import copy
-import difflib
 import hashlib
 import math
 import tomllib
@@ -65,6 +64,7 @@ from .control import (
 )
 from .design import Design, DesignRequest, design
 from .errors import DesignError, ScenarioError
+from .errors import suggest as _suggest
 from .robust import CERTIFICATES, RobustDesign, check_range, robust_design
 from .sensing import NoiseConfig, SensorConfig, sensor_config_from_dict
 
@@ -226,13 +226,6 @@ _POSITIVE = {("plant", "mass"), ("environment", "ke"), ("environment", "be"),
 _NONNEG = {("noise", "force_std"), ("noise", "position_std"), ("noise", "velocity_std"),
            ("noise", "sample_time"), ("noise", "seed"), ("run", "chatter_dwell"), ("controller", "gamma1"),
            ("controller", "gamma2"), ("controller", "gamma"), ("environment", "mu")}
-
-
-def _suggest(key: str, valid: list[str]) -> str:
-    near = difflib.get_close_matches(key, valid, n=1)
-    if near:
-        return f"; did you mean '{near[0]}'?"
-    return f"; valid keys: {', '.join(valid)}"
 
 
 def _check_value(sec: str, key: str, value: Any, default: Any) -> Any:
@@ -440,32 +433,66 @@ def _check_design_keys(c: ControllerConfig, given: set[str]) -> None:
                                                          f"([lo, hi], {unit})")
 
 
+def _designed(c: ControllerConfig, env: EnvironmentConfig, plant: PlantConfig
+              ) -> tuple[ControllerConfig, Design | None, RobustDesign | None]:
+    """``c`` with the gains design = "auto" or "robust" chooses (unchanged for "manual")."""
+    fd = float(c.fd or 0.0)
+    if c.design == "auto":
+        # the controller's belief (default: the truth); the plant keeps [environment]
+        ke = env.ke if c.design_ke is None else c.design_ke
+        be = env.be if c.design_be is None else c.design_be
+        des = design(DesignRequest(
+            ke=ke, be=be, fd=fd, kp=c.kp, kd=c.kd, p1=c.p1, p2=c.p2,
+            mass=plant.mass, kf=c.kf, x1d=c.x1d, gamma1=c.gamma1, gamma2=c.gamma2))
+        return (replace(c, kf=des.kf, x1d=des.x1d, gamma1=des.gamma1, gamma2=des.gamma2,
+                        design_ke=ke, design_be=be), des, None)
+    if c.design == "robust":
+        rob = robust_design(c.ke_range, c.be_range, fd, c.kp, c.kd, c.p1, c.p2,
+                            plant.mass, c.kf, c.x1d, c.gamma1, c.gamma2, c.certificate)
+        return replace(c, kf=rob.kf, x1d=rob.x1d, gamma1=rob.gamma1, gamma2=rob.gamma2), None, rob
+    return c, None, None
+
+
+#: the gains the design chooses when they are not given, and their units
+_DESIGNED = {"kf": "", "x1d": " mm", "gamma1": " N", "gamma2": " N"}
+
+
+def _let_design_choose(c: ControllerConfig, env: EnvironmentConfig, plant: PlantConfig,
+                       field: str) -> str:
+    """How to get out of a design refusal of a given gain: "; to let the design choose it:
+    ..." when removing that gain (and then any other given gain the design refuses next)
+    makes the design succeed, naming what it would choose; "" otherwise."""
+    freed: list[str] = []
+    while field in _DESIGNED and getattr(c, field) is not None and field not in freed:
+        freed.append(field)
+        c = replace(c, **{field: None})
+        try:
+            chosen = _designed(c, env, plant)[0]
+        except DesignError as e:
+            field = e.field
+            continue
+        values = ", ".join(f"{k} = {getattr(chosen, k):.4g}{_DESIGNED[k]}" for k in freed)
+        none = ", ".join(f"'{k}': None" for k in freed)
+        keys = " and ".join(freed)
+        return (f"; to let the design choose {'it' if len(freed) == 1 else 'them'} ({values}): "
+                f"with_values(controller={{{none}}}) or remove {keys} from the file's "
+                "[controller]")
+    return ""
+
+
 def _resolve_controller(c: ControllerConfig, env: EnvironmentConfig, plant: PlantConfig
                         ) -> tuple[ControllerConfig, Design | None, RobustDesign | None]:
     """Fill or check gains; every failure names the field."""
     need = ["fd", "kf", "x1d"] + (["gamma1", "gamma2"] if c.law == "hybrid" else [])
     if c.law == "threshold":
         need += ["gamma"] if c.gamma is not None else ["gamma2"]
-    des, rob = None, None
     if c.design in ("auto", "robust") and c.fd is None:
         raise ScenarioError("controller.fd", "required (desired contact force, N)")
-    fd = float(c.fd or 0.0)
     try:
-        if c.design == "auto":
-            # the controller's belief (default: the truth); the plant keeps [environment]
-            ke = env.ke if c.design_ke is None else c.design_ke
-            be = env.be if c.design_be is None else c.design_be
-            des = design(DesignRequest(
-                ke=ke, be=be, fd=fd, kp=c.kp, kd=c.kd, p1=c.p1, p2=c.p2,
-                mass=plant.mass, kf=c.kf, x1d=c.x1d, gamma1=c.gamma1, gamma2=c.gamma2))
-            c = replace(c, kf=des.kf, x1d=des.x1d, gamma1=des.gamma1, gamma2=des.gamma2,
-                        design_ke=ke, design_be=be)
-        elif c.design == "robust":
-            rob = robust_design(c.ke_range, c.be_range, fd, c.kp, c.kd, c.p1, c.p2,
-                                plant.mass, c.kf, c.x1d, c.gamma1, c.gamma2, c.certificate)
-            c = replace(c, kf=rob.kf, x1d=rob.x1d, gamma1=rob.gamma1, gamma2=rob.gamma2)
+        c, des, rob = _designed(c, env, plant)
     except DesignError as e:
-        raise DesignError(f"controller.{e.field}", e.message) from None
+        raise DesignError(f"controller.{e.field}",
+                          e.message + _let_design_choose(c, env, plant, e.field)) from None
     for k in need:
         if getattr(c, k) is None:
             raise ScenarioError(f"controller.{k}", f"required for law = '{c.law}' unless "
@@ -539,6 +566,10 @@ def load(path: str | Path) -> Scenario:
     try:
         text = p.read_bytes()
     except FileNotFoundError:
+        if p.parent in (Path("."), Path("scenarios")):  # a shipped name, mistyped?
+            raise ScenarioError(str(path), "no such file" + _suggest(
+                p.stem if p.suffix == ".toml" else p.name, shipped(), "shipped scenarios")
+                ) from None
         raise ScenarioError(str(path), "no such file (shipped scenarios: "
                             f"{', '.join(shipped())})") from None
     except OSError as e:
