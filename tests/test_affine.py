@@ -317,3 +317,14 @@ def test_loop_rate_matches_the_built_in_bound() -> None:
     assert a.loop_rate(env.ke, env.be, 1.0) == pytest.approx(
         loop_rate(sc.controller, env, 1.0), rel=1e-12)
     assert math.isfinite(a.loop_rate(env.ke, env.be, 1.0))
+
+
+def test_an_unknown_coefficient_gets_a_did_you_mean(tmp_path: Path) -> None:
+    with pytest.raises(hy.ScenarioError) as e:
+        _three_mode(tmp_path, THREE_MODE.replace("u = { fc = -1.0,", "u = { f = -1.0,", 1))
+    assert (e.value.field, e.value.message) == ("controller.mode[2].u.f",
+                                                "unknown coefficient; did you mean 'fc'?")
+    with pytest.raises(hy.ScenarioError) as e:  # nothing close: the valid ones
+        _three_mode(tmp_path, THREE_MODE.replace("when = { fc = -1.0,", "when = { zz = -1.0,", 1))
+    assert (e.value.field, e.value.message) == ("controller.guard[2].when.zz",
+                                                "unknown coefficient; valid: x1, x2, fc, const")

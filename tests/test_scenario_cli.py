@@ -189,3 +189,111 @@ def test_impact_above_v_star_is_flagged(tmp_path: Path) -> None:
     assert main(["run", str(ROOT / "scenarios" / "arm_natural_mass.toml"), "--out", str(out)]) == 0
     s = json.loads((out / "summary.json").read_text())
     assert s["impact_velocity"] > s["design"]["v_max"] and s["impact_exceeds_v_max"] is True
+
+
+def _gamma1_max(ke: float, be: float, fd: float) -> float:
+    """Sec. V's gamma1 bound by another route: the largest level set of P_f inside x1 >= 0 has
+    r = x1F^2 / (P_f^-1)_11, and the least force on it is fd - sqrt(r n^T P_f^-1 n)."""
+    from hyforce_mj.design import lyapunov_matrix
+
+    Pinv = np.linalg.inv(lyapunov_matrix(ke, be, 2.0, 0.005))
+    n = np.array([ke, be])
+    r = (fd / ke) ** 2 / Pinv[0, 0]
+    return fd - float(np.sqrt(r * n @ Pinv @ n))
+
+
+def test_a_refused_given_gain_says_how_to_let_the_design_choose_it() -> None:
+    """Issue 25.5: paper_nominal's gamma1 = 0.61 N does not fit a surface of 20 N/mm."""
+    from hyforce_mj.errors import DesignError
+
+    g1 = _gamma1_max(20.0, 0.3, 5.0)
+    assert g1 == pytest.approx(0.209791, abs=1e-6)
+    with pytest.raises(DesignError) as e:
+        load("paper_nominal").with_values(environment={"ke": 20})
+    assert e.value.field == "controller.gamma1"
+    assert e.value.message == (
+        f"0.61 N is outside its range [0, {g1:.6g}] N; to let the design choose it (gamma1 = "
+        f"{g1 / 2:.4g} N): with_values(controller={{'gamma1': None}}) or remove gamma1 from the "
+        "file's [controller]")
+    sc = load("paper_nominal").with_values(environment={"ke": 20}, controller={"gamma1": None})
+    assert sc.controller.gamma1 == pytest.approx(g1 / 2, rel=1e-9)  # the middle of its range
+    # two given gains the surface refuses: the advice frees both, and following it works
+    with pytest.raises(DesignError) as e:
+        load("paper_nominal").with_values(environment={"ke": 20}, controller={"gamma2": 9.0})
+    assert "to let the design choose them (gamma1 = " in e.value.message
+    assert "with_values(controller={'gamma1': None, 'gamma2': None}) or remove gamma1 and " \
+           "gamma2 from the file's [controller]" in e.value.message
+    # kf, x1d, and the robust design too
+    for ctrl, field in (({"kf": 100.0}, "kf = 40.04"), ({"x1d": 0.01}, "x1d = 1.584 mm"),
+                        ({"design": "robust", "ke_range": [5.0, 20.0], "be_range": [0.2, 0.4]},
+                         "gamma1 = ")):
+        with pytest.raises(DesignError) as e:
+            load("paper_nominal").with_values(controller=ctrl)
+        assert f"to let the design choose it ({field}" in e.value.message, e.value.message
+
+
+def test_no_design_advice_where_removing_the_gain_cannot_help() -> None:
+    from hyforce_mj.errors import DesignError
+
+    with pytest.raises(DesignError) as e:  # condition (13): no gain of the file is at fault
+        load("paper_nominal").with_values(controller={"p1": 0.001})
+    assert e.value.field == "controller.p1" and "let the design" not in e.value.message
+
+
+def test_a_mistyped_shipped_name_gets_a_did_you_mean(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["run", "paper_nominl"]) == 2
+    assert capsys.readouterr().err == \
+        "hyforce: error: paper_nominl: no such file; did you mean 'paper_nominal'?\n"
+    assert main(["run", "scenarios/arm_sitff.toml"]) == 2
+    assert capsys.readouterr().err.endswith("no such file; did you mean 'arm_stiff'?\n")
+    assert main(["run", "zzzz"]) == 2  # nothing close: the shipped names, as before
+    err = capsys.readouterr().err
+    assert "did you mean" not in err and "shipped scenarios: affine_hybrid, " in err
+
+
+SLIP = BASE.replace("ke = 10.0", "ke = 10000.0").replace("be = 0.3", "be = 300.0")
+KE_NOTE = ("environment.ke: 10000 N/mm is above 1000 N/mm (as stiff as metal on metal); N/m "
+           "typed as N/mm? 10000 N/m = 10 N/mm")
+BE_NOTE = ("environment.be: 300 N*s/mm is above 100 N*s/mm (over 100x any real contact's "
+           "damping); N*s/m typed as N*s/mm? 300 N*s/m = 0.3 N*s/mm")
+
+
+def test_a_surface_in_si_units_is_noted_on_the_reduced_model(tmp_path: Path,
+                                                             capsys: pytest.CaptureFixture[str]
+                                                             ) -> None:
+    """Issue 25.8: ke = 10000, be = 300 (N/m, N*s/m typed as N/mm, N*s/mm) runs, with notes."""
+    import tomllib
+
+    assert from_dict(tomllib.loads(SLIP)).notes == (KE_NOTE, BE_NOTE)
+    # at the bounds, and the stiffest shipped surface (arm_very_stiff, 500 N/mm): no note
+    edge = BASE.replace("ke = 10.0", "ke = 1000.0").replace("be = 0.3", "be = 100.0")
+    assert from_dict(tomllib.loads(edge)).notes == ()
+    assert load("arm_very_stiff").notes == ()
+    # the controller's belief and the box are checked too
+    belief = from_dict(tomllib.loads(BASE.replace("fd = 5.0", "fd = 5.0\ndesign_ke = 2e4")))
+    assert belief.notes == ("controller.design_ke: 20000 N/mm is above 1000 N/mm (as stiff as "
+                            "metal on metal); N/m typed as N/mm? 20000 N/m = 20 N/mm",)
+    out = tmp_path / "slip"
+    assert main(["run", str(_doc(tmp_path, SLIP.replace("duration = 3.0", "duration = 1.0"))),
+                 "--out", str(out)]) == 0
+    err = capsys.readouterr().err.splitlines()
+    assert err == [f"hyforce: note: {KE_NOTE}", f"hyforce: note: {BE_NOTE}"]
+    assert json.loads((out / "summary.json").read_text())["notes"] == [KE_NOTE, BE_NOTE]
+
+
+def test_a_surface_in_si_units_is_named_in_the_arms_refusal(tmp_path: Path,
+                                                            capsys: pytest.CaptureFixture[str]
+                                                            ) -> None:
+    """On the arm the 1 ms control period refuses it (before building): the refusal names the
+    slip."""
+    arm = SLIP.replace('kind = "reduced"', 'kind = "arm"')
+    with pytest.raises(InputError) as e:
+        load(_doc(tmp_path, arm))
+    assert e.value.field == "arm.control_period"
+    assert e.value.message.endswith(
+        "; is the surface in SI units? environment.ke = 10000 N/mm (N/m typed as N/mm? 10 N/mm), "
+        "environment.be = 300 N*s/mm (N*s/m typed as N*s/mm? 0.3 N*s/mm)")
+    assert main(["run", str(_doc(tmp_path, arm)), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.splitlines()
+    assert err[-1].startswith("hyforce: error: arm.control_period: ") and "SI units" in err[-1]
+    assert not (tmp_path / "o").exists()
