@@ -8,7 +8,8 @@
     [environment]  ke [N/mm] (> 0);  be [N*s/mm] (> 0);  mu [-] = 0 (plate friction, arm only:
                    0 frictionless, > 0 Coulomb with MuJoCo's elliptic cone, condim 3);
                    step = { t [s], ke [N/mm], be [N*s/mm] }: the surface changes at t
-                   (contact.SurfaceStep; ke, be default to the values before)
+                   (contact.SurfaceStep; ke, be default to the values before); a ke above
+                   1e3 N/mm or be above 1e2 N*s/mm is noted as N/m typed as N/mm (unit_slips)
     [controller]   law = "hybrid" | "discontinuous" | "threshold" | "affine";
                    design = "auto" | "manual" | "robust"
                    kp [1/s^2] = 2;  kd [1/s] = 0.5 (per unit mass);  kf [-];  fd [N];  x1d [mm]
@@ -466,7 +467,8 @@ def _let_design_choose(c: ControllerConfig, env: EnvironmentConfig, plant: Plant
     freed: list[str] = []
     while field in _DESIGNED and getattr(c, field) is not None and field not in freed:
         freed.append(field)
-        c = replace(c, **{field: None})
+        free: dict[str, Any] = {field: None}
+        c = replace(c, **free)
         try:
             chosen = _designed(c, env, plant)[0]
         except DesignError as e:
