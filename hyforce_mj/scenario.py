@@ -8,7 +8,8 @@
     [environment]  ke [N/mm] (> 0);  be [N*s/mm] (> 0);  mu [-] = 0 (plate friction, arm only:
                    0 frictionless, > 0 Coulomb with MuJoCo's elliptic cone, condim 3);
                    step = { t [s], ke [N/mm], be [N*s/mm] }: the surface changes at t
-                   (contact.SurfaceStep; ke, be default to the values before)
+                   (contact.SurfaceStep; ke, be default to the values before); a ke above
+                   1e3 N/mm or be above 1e2 N*s/mm is noted as N/m typed as N/mm (unit_slips)
     [controller]   law = "hybrid" | "discontinuous" | "threshold" | "affine";
                    design = "auto" | "manual" | "robust"
                    kp [1/s^2] = 2;  kd [1/s] = 0.5 (per unit mass);  kf [-];  fd [N];  x1d [mm]
@@ -44,7 +45,6 @@ model or arm) always presses on ``[environment]``, the truth; so does the sampli
 from __future__ import annotations
 
 import copy
-import difflib
 import hashlib
 import math
 import tomllib
@@ -65,6 +65,7 @@ from .control import (
 )
 from .design import Design, DesignRequest, design
 from .errors import DesignError, ScenarioError
+from .errors import suggest as _suggest
 from .robust import CERTIFICATES, RobustDesign, check_range, robust_design
 from .sensing import NoiseConfig, SensorConfig, sensor_config_from_dict
 
@@ -228,13 +229,6 @@ _NONNEG = {("noise", "force_std"), ("noise", "position_std"), ("noise", "velocit
            ("controller", "gamma2"), ("controller", "gamma"), ("environment", "mu")}
 
 
-def _suggest(key: str, valid: list[str]) -> str:
-    near = difflib.get_close_matches(key, valid, n=1)
-    if near:
-        return f"; did you mean '{near[0]}'?"
-    return f"; valid keys: {', '.join(valid)}"
-
-
 def _check_value(sec: str, key: str, value: Any, default: Any) -> Any:
     name = f"{sec}.{key}"
     if (sec, key) in _CHOICES:
@@ -340,6 +334,7 @@ def from_dict(raw: dict[str, Any], name: str = "scenario", source_hash: str = ""
 
         check_friction(parts["environment"].mu, arm)
     _check_design_keys(ctrl, keys["controller"])
+    notes += unit_slips(parts["environment"], ctrl)
     if affine is None:
         ctrl, des, rob = _resolve_controller(ctrl, parts["environment"], plant)
     else:
@@ -440,32 +435,67 @@ def _check_design_keys(c: ControllerConfig, given: set[str]) -> None:
                                                          f"([lo, hi], {unit})")
 
 
+def _designed(c: ControllerConfig, env: EnvironmentConfig, plant: PlantConfig
+              ) -> tuple[ControllerConfig, Design | None, RobustDesign | None]:
+    """``c`` with the gains design = "auto" or "robust" chooses (unchanged for "manual")."""
+    fd = float(c.fd or 0.0)
+    if c.design == "auto":
+        # the controller's belief (default: the truth); the plant keeps [environment]
+        ke = env.ke if c.design_ke is None else c.design_ke
+        be = env.be if c.design_be is None else c.design_be
+        des = design(DesignRequest(
+            ke=ke, be=be, fd=fd, kp=c.kp, kd=c.kd, p1=c.p1, p2=c.p2,
+            mass=plant.mass, kf=c.kf, x1d=c.x1d, gamma1=c.gamma1, gamma2=c.gamma2))
+        return (replace(c, kf=des.kf, x1d=des.x1d, gamma1=des.gamma1, gamma2=des.gamma2,
+                        design_ke=ke, design_be=be), des, None)
+    if c.design == "robust":
+        rob = robust_design(c.ke_range, c.be_range, fd, c.kp, c.kd, c.p1, c.p2,
+                            plant.mass, c.kf, c.x1d, c.gamma1, c.gamma2, c.certificate)
+        return replace(c, kf=rob.kf, x1d=rob.x1d, gamma1=rob.gamma1, gamma2=rob.gamma2), None, rob
+    return c, None, None
+
+
+#: the gains the design chooses when they are not given, and their units
+_DESIGNED = {"kf": "", "x1d": " mm", "gamma1": " N", "gamma2": " N"}
+
+
+def _let_design_choose(c: ControllerConfig, env: EnvironmentConfig, plant: PlantConfig,
+                       field: str) -> str:
+    """How to get out of a design refusal of a given gain: "; to let the design choose it:
+    ..." when removing that gain (and then any other given gain the design refuses next)
+    makes the design succeed, naming what it would choose; "" otherwise."""
+    freed: list[str] = []
+    while field in _DESIGNED and getattr(c, field) is not None and field not in freed:
+        freed.append(field)
+        free: dict[str, Any] = {field: None}
+        c = replace(c, **free)
+        try:
+            chosen = _designed(c, env, plant)[0]
+        except DesignError as e:
+            field = e.field
+            continue
+        values = ", ".join(f"{k} = {getattr(chosen, k):.4g}{_DESIGNED[k]}" for k in freed)
+        none = ", ".join(f"'{k}': None" for k in freed)
+        keys = " and ".join(freed)
+        return (f"; to let the design choose {'it' if len(freed) == 1 else 'them'} ({values}): "
+                f"with_values(controller={{{none}}}) or remove {keys} from the file's "
+                "[controller]")
+    return ""
+
+
 def _resolve_controller(c: ControllerConfig, env: EnvironmentConfig, plant: PlantConfig
                         ) -> tuple[ControllerConfig, Design | None, RobustDesign | None]:
     """Fill or check gains; every failure names the field."""
     need = ["fd", "kf", "x1d"] + (["gamma1", "gamma2"] if c.law == "hybrid" else [])
     if c.law == "threshold":
         need += ["gamma"] if c.gamma is not None else ["gamma2"]
-    des, rob = None, None
     if c.design in ("auto", "robust") and c.fd is None:
         raise ScenarioError("controller.fd", "required (desired contact force, N)")
-    fd = float(c.fd or 0.0)
     try:
-        if c.design == "auto":
-            # the controller's belief (default: the truth); the plant keeps [environment]
-            ke = env.ke if c.design_ke is None else c.design_ke
-            be = env.be if c.design_be is None else c.design_be
-            des = design(DesignRequest(
-                ke=ke, be=be, fd=fd, kp=c.kp, kd=c.kd, p1=c.p1, p2=c.p2,
-                mass=plant.mass, kf=c.kf, x1d=c.x1d, gamma1=c.gamma1, gamma2=c.gamma2))
-            c = replace(c, kf=des.kf, x1d=des.x1d, gamma1=des.gamma1, gamma2=des.gamma2,
-                        design_ke=ke, design_be=be)
-        elif c.design == "robust":
-            rob = robust_design(c.ke_range, c.be_range, fd, c.kp, c.kd, c.p1, c.p2,
-                                plant.mass, c.kf, c.x1d, c.gamma1, c.gamma2, c.certificate)
-            c = replace(c, kf=rob.kf, x1d=rob.x1d, gamma1=rob.gamma1, gamma2=rob.gamma2)
+        c, des, rob = _designed(c, env, plant)
     except DesignError as e:
-        raise DesignError(f"controller.{e.field}", e.message) from None
+        raise DesignError(f"controller.{e.field}",
+                          e.message + _let_design_choose(c, env, plant, e.field)) from None
     for k in need:
         if getattr(c, k) is None:
             raise ScenarioError(f"controller.{k}", f"required for law = '{c.law}' unless "
@@ -500,16 +530,61 @@ def _above(x: float, bound: float) -> str:
     return repr(x)
 
 
+# Above these a surface is most likely given in SI, 1000x too large (N/m typed as N/mm, N*s/m
+# as N*s/mm): a note (Scenario.notes), and the sampling refusal names the slip.
+#: N/mm (1e6 N/m): the paper's surfaces are 5-50 N/mm; only metal on metal is stiffer (Hertz, a
+#: 20 mm steel tip at 5 N: ~2e4 N/mm), while 1e3-1e6 is the usual range of stiffnesses in N/m
+KE_PLAUSIBLE = 1e3
+#: N*s/mm (1e5 N*s/m): over 100x the damping of real contacts (~0.01-1 N*s/mm; the paper's 0.3)
+BE_PLAUSIBLE = 1e2
+
+
+def _slip(field: str, value: float, what: str, short: bool) -> str | None:
+    """The note for a stiffness (``what = "ke"``) or damping (``"be"``) above its plausible
+    bound (``short``: the clause a refusal appends), else None."""
+    unit, si, bound, kind = (("N/mm", "N/m", KE_PLAUSIBLE, "as stiff as metal on metal") if
+                             what == "ke" else
+                             ("N*s/mm", "N*s/m", BE_PLAUSIBLE, "over 100x any real contact's "
+                                                               "damping"))
+    if not value > bound:
+        return None
+    if short:
+        return f"{field} = {value:g} {unit} ({si} typed as {unit}? {value / 1000:g} {unit})"
+    return (f"{field}: {value:g} {unit} is above {bound:g} {unit} ({kind}); {si} typed as "
+            f"{unit}? {value:g} {si} = {value / 1000:g} {unit}")
+
+
+def unit_slips(env: EnvironmentConfig, c: ControllerConfig | None = None,
+               short: bool = False) -> list[str]:
+    """One note per stiffness or damping (the surface, its step, the controller's belief and
+    box) above ``KE_PLAUSIBLE`` / ``BE_PLAUSIBLE``, naming the likely unit slip."""
+    vals: list[tuple[str, float | None, str]] = [
+        ("environment.ke", env.ke, "ke"), ("environment.be", env.be, "be")]
+    if env.step is not None:
+        vals += [("environment.step.ke", env.step.ke, "ke"),
+                 ("environment.step.be", env.step.be, "be")]
+    if c is not None:
+        vals += [("controller.design_ke", c.design_ke, "ke"),
+                 ("controller.design_be", c.design_be, "be"),
+                 ("controller.ke_range", c.ke_range[1] if c.ke_range else None, "ke"),
+                 ("controller.be_range", c.be_range[1] if c.be_range else None, "be")]
+    out = [_slip(f, v, w, short) for f, v, w in vals if v is not None]
+    return [n for n in out if n is not None]
+
+
 def check_period(where: str, dt: float, c: ControllerConfig, env: EnvironmentConfig,
                  mass: float, rate: float | None = None) -> None:
     """Refuse a control/sensor period too coarse for the loop (rate*dt > SAMPLING_BOUND);
     ``rate`` [1/s] if given (an affine law's ``loop_rate``), else ``loop_rate``'s."""
     rate = loop_rate(c, env, mass) if rate is None else rate
     if rate * dt > SAMPLING_BOUND:
+        slip = ", ".join(unit_slips(env, short=True))
+        slip = f"; is the surface in SI units? {slip}" if slip else ""
         raise ScenarioError(where, f"{dt:g} s is too coarse for this loop: rate*dt = "
                                    f"{_above(rate * dt, SAMPLING_BOUND)} > {SAMPLING_BOUND} "
                                    f"(rate {rate:.4g} 1/s from "
-                                   f"kf, ke, be, kp, kd, mass); use <= {SAMPLING_BOUND / rate:.3g} s")
+                                   f"kf, ke, be, kp, kd, mass); use <= {SAMPLING_BOUND / rate:.3g} s"
+                                   + slip)
 
 
 SHIPPED = Path(__file__).with_name("scenarios")  #: the scenarios shipped with the package
@@ -539,6 +614,10 @@ def load(path: str | Path) -> Scenario:
     try:
         text = p.read_bytes()
     except FileNotFoundError:
+        if p.parent in (Path("."), Path("scenarios")):  # a shipped name, mistyped?
+            raise ScenarioError(str(path), "no such file" + _suggest(
+                p.stem if p.suffix == ".toml" else p.name, shipped(), "shipped scenarios")
+                ) from None
         raise ScenarioError(str(path), "no such file (shipped scenarios: "
                             f"{', '.join(shipped())})") from None
     except OSError as e:
