@@ -101,3 +101,26 @@ def test_arm_table_rows_and_bad_part(capsys) -> None:
         regen.main(["--only", "table1,nope", "--out", "/nonexistent/x"])
     assert e.value.code == 2
     assert "nope" in capsys.readouterr().err
+
+
+def test_the_paper_and_us_table_is_what_the_code_computes() -> None:
+    """The README's first-screen table (between the paper-and-us markers): each of our
+    cells is hy.design's or hy.run's value at the digits shown, each paper cell the paper's."""
+    text = (ROOT / "README.md").read_text()
+    body = text.split("<!-- paper-and-us")[1].split("<!-- /paper-and-us -->")[0]
+    rows = {r[0]: r[1:3] for r in regen.table_rows(body)}
+    d = hy.design(ke=10, be=0.3, fd=5)
+    assert rows["force gain `kf`"] == ["40", f"{d.kf:.4g}"]
+    assert rows["`v*` (largest impact without bounce) [mm/s]"][1] == f"{d.v_max:.4f}"
+    assert rows["`gamma1` range [N]"][1] == f"[0, {d.gamma1_range[1]:.4f}]"
+    assert rows["`x1d` minimum, `x1d` [mm]"][1] == f"{d.x1d_min:.4f}, {d.x1d:.4f}"
+    assert rows["`gamma2` upper end [N]"][1] == f"{d.gamma2_range[1]:.4f}"
+    kf = rows["Table I `kf` at ke = 1, 5, 20, 50"]
+    assert kf[0] == ", ".join(f"{PAPER[k][2]:g}" for k in (1, 5, 20, 50)) and PAPER[10][2] == 16
+    assert kf[1] == ", ".join(f"{hy.design(ke=k, be=0.3, fd=5).kf:.4g}" for k in (1, 5, 20, 50))
+    res = hy.run("paper_nominal")
+    s = res.summary
+    assert s.bounces == 0 and s.switches == 1
+    t_switch = res.solution.jumps[0].t
+    assert rows["Fig. 7 run from `x1 = -1 mm`"][1] == (
+        f"no bounce, 1 switch at {t_switch:.4f} s, impact {s.impact_velocity:.4g} mm/s")
