@@ -1,4 +1,5 @@
-"""Regenerate every table and figure of README.md and docs/ from the current code.
+"""Regenerate every table and figure of README.md and docs/ from the current code (each
+table's block lives in one page: README.md or docs/*.md).
 
     python -m benchmarks.readme [--out results/regen] [--only table1,mc,...] [--img docs/img]
                                 [--readme README.md --write] [--workers N] [--quiet]
@@ -524,6 +525,23 @@ def marker_re(part: str) -> re.Pattern[str]:
     return re.compile(rf"(<!-- regen:{part} -->\n)(.*?)(<!-- /regen:{part} -->)", re.S)
 
 
+def doc_files() -> list[Path]:
+    """The pages that hold regen blocks: README.md and docs/*.md."""
+    return [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
+
+
+def all_blocks(files: list[Path] | None = None) -> dict[str, tuple[Path, str]]:
+    """part -> (the page holding its block, the block's text), over ``files``
+    (default :func:`doc_files`); a part whose block appears twice is an error."""
+    out: dict[str, tuple[Path, str]] = {}
+    for f in files or doc_files():
+        for part, body in blocks(f.read_text()).items():
+            if part in out:
+                raise ValueError(f"regen:{part} in both {out[part][0]} and {f}")
+            out[part] = (f, body)
+    return out
+
+
 def blocks(text: str) -> dict[str, str]:
     """part -> the README text between its markers (without the blank line before the end)."""
     return {m.group(1): m.group(2).rstrip("\n") + "\n"
@@ -554,8 +572,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--only", default=",".join(PARTS), help="comma list of " + ",".join(PARTS))
     ap.add_argument("--img", default=str(ROOT / "docs" / "img"), help="folder of the figures "
                                                                       "(default docs/img)")
-    ap.add_argument("--readme", default=str(ROOT / "README.md"), help="the README to update")
-    ap.add_argument("--write", action="store_true", help="replace the README's regen blocks")
+    ap.add_argument("--readme", default=None, help="the one page to update (default: README.md "
+                                                   "and docs/*.md, wherever each block is)")
+    ap.add_argument("--write", action="store_true", help="replace the pages' regen blocks")
     ap.add_argument("--workers", type=int, default=None, help="processes of the studies")
     ap.add_argument("--quiet", action="store_true", help="no progress on stderr")
     a = ap.parse_args(argv)
@@ -567,8 +586,9 @@ def main(argv: list[str] | None = None) -> int:
     os.environ.setdefault("MPLBACKEND", "Agg")
     ctx = Context(Path(a.out), Path(a.img), a.workers, not a.quiet and sys.stderr.isatty())
     ctx.out.mkdir(parents=True, exist_ok=True)
-    readme = Path(a.readme)
-    text = readme.read_text() if a.write else ""
+    files = [Path(a.readme)] if a.readme else doc_files()
+    texts = {f: f.read_text() for f in files} if a.write else {}
+    where = {part: f for part, (f, _) in all_blocks(files).items()} if a.write else {}
     for part in only:
         t0 = time.perf_counter()
         print(f"regen: {part} ...", file=sys.stderr, flush=True)
@@ -577,14 +597,15 @@ def main(argv: list[str] | None = None) -> int:
         print(f"regen: {part} done in {time.perf_counter() - t0:.1f} s -> {ctx.out / part}.md",
               file=sys.stderr, flush=True)
         if a.write and part not in FIGURE_PARTS:
-            try:
-                text = replace_block(text, part, md)
-            except KeyError:
-                print(f"regen: {readme} has no <!-- regen:{part} --> block; left as is",
+            if part in where:
+                texts[where[part]] = replace_block(texts[where[part]], part, md)
+            else:
+                print(f"regen: no page has a <!-- regen:{part} --> block; left as is",
                       file=sys.stderr)
-    if a.write:
-        readme.write_text(text)
-        print(f"regen: updated {readme}", file=sys.stderr)
+    for f, text in texts.items():
+        if text != f.read_text():
+            f.write_text(text)
+            print(f"regen: updated {f}", file=sys.stderr)
     return 0
 
 

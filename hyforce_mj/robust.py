@@ -27,7 +27,7 @@ design.py's matrix expressions, derived from ``P_f/p1 = n n^T + eps t t^T``)::
                      fL = fd (1 + sqrt(eps (1 + u)^2 / ((1 + eps u)(u + eps))))
 
 Extremes over the box: branch and bound on (ke, be) sub-boxes with enclosures from the
-monotonicity of each closed form in (ke, u, eps) (proved in the README section "Robust
+monotonicity of each closed form in (ke, u, eps) (proved in docs/studies.md, section "Robust
 design"); where a quantity is monotone in (ke, be) itself the first enclosure is the exact
 corner value. Rule: kf the middle of the intersected interval ("fixed") or the centre plant's
 midpoint ("per-plant"), x1d = 2 x1d_min, gamma1 and gamma2 the middles of the intersected

@@ -20,15 +20,17 @@ if str(ROOT) not in sys.path:  # benchmarks/ is not installed (python -m pytest 
     sys.path.append(str(ROOT))  # .ci/compat); appended: an installed hyforce_mj stays first
 from benchmarks import readme as regen  # noqa: E402
 
-BLOCKS = regen.blocks((ROOT / "README.md").read_text())
+PAGES = regen.all_blocks()  # part -> (README.md or docs/*.md, its block); each part once
+BLOCKS = {part: body for part, (_, body) in PAGES.items()}
 
 
 def test_every_block_is_a_known_part() -> None:
-    """Every README block names a table part (the lead places the markers of new parts, so
-    a part may have no block yet: --write then says so and leaves the README as it is)."""
+    """Every block of README.md and docs/*.md names a table part (the lead places the
+    markers of new parts, so a part may have no block yet: --write then says so)."""
     assert set(BLOCKS) <= set(regen.PARTS) - set(regen.FIGURE_PARTS)
-    text = (ROOT / "README.md").read_text()
-    for part, body in BLOCKS.items():  # replacing a block by itself changes nothing
+    assert set(BLOCKS) == set(regen.PARTS) - set(regen.FIGURE_PARTS)  # none lost in a move
+    for part, (page, body) in PAGES.items():  # replacing a block by itself changes nothing
+        text = page.read_text()
         assert regen.replace_block(text, part, body) == text
 
 
@@ -124,3 +126,86 @@ def test_the_paper_and_us_table_is_what_the_code_computes() -> None:
     t_switch = res.solution.jumps[0].t
     assert rows["Fig. 7 run from `x1 = -1 mm`"][1] == (
         f"no bounce, 1 switch at {t_switch:.4f} s, impact {s.impact_velocity:.4g} mm/s")
+
+
+def _slug(heading: str) -> str:
+    """GitHub's anchor of a heading: lower case, punctuation but - and _ dropped, spaces -."""
+    h = re.sub(r"[^\w\- ]", "", heading.strip().lower().replace("`", ""))
+    return h.replace(" ", "-")
+
+
+def _anchors(page: Path) -> set[str]:
+    out: set[str] = set()
+    fence = False
+    for line in page.read_text().splitlines():
+        if line.startswith("```"):
+            fence = not fence
+        elif not fence and re.match(r"#{1,6} ", line):
+            base = _slug(line.lstrip("#"))
+            n = next(i for i in range(100) if (f"{base}-{i}" if i else base) not in out)
+            out.add(f"{base}-{n}" if n else base)
+    return out
+
+
+def _prose(page: Path) -> str:
+    """The page without its fenced code blocks."""
+    keep, fence = [], False
+    for line in page.read_text().splitlines():
+        if line.startswith("```"):
+            fence = not fence
+        elif not fence:
+            keep.append(line)
+    return "\n".join(keep)
+
+
+def test_every_link_of_the_readme_and_docs_resolves() -> None:
+    """Every relative link and image of README.md and docs/*.md names a file that exists and,
+    with #anchor, a heading of that page (the moved sections stay one click away)."""
+    bad = []
+    for page in regen.doc_files():
+        for target in re.findall(r"\]\(([^)\s]+)\)", _prose(page)):
+            if target.startswith(("http://", "https://", "mailto:")):
+                continue
+            path, _, anchor = target.partition("#")
+            dest = (page.parent / path).resolve() if path else page
+            if not dest.exists():
+                bad.append((page.name, target, "no such file"))
+            elif anchor and dest.suffix == ".md" and anchor not in _anchors(dest):
+                bad.append((page.name, target, "no such heading"))
+    assert bad == []
+
+
+def test_the_readme_is_a_front_door() -> None:
+    """At most 250 lines; it links every docs page."""
+    text = (ROOT / "README.md").read_text()
+    assert text.count("\n") <= 250
+    for page in sorted((ROOT / "docs").glob("*.md")):
+        assert f"(docs/{page.name})" in text, page.name
+
+
+def _readme_code(lang: str) -> str:
+    return re.search(rf"```{lang}\n(.*?)```", (ROOT / "README.md").read_text(), re.S).group(1)
+
+
+def test_the_readme_scenario_is_the_nominal_case() -> None:
+    """The README's scenario block loads and runs: the paper's nominal headline."""
+    import tomllib
+
+    sc = hy.from_dict(tomllib.loads(_readme_code("toml")), name="readme")
+    s = hy.run(sc).summary
+    nominal = hy.run("paper_nominal").summary
+    assert (s.switches, s.bounces) == (1, 0)
+    assert s.impact_velocity == nominal.impact_velocity and s.final_force == nominal.final_force
+
+
+@pytest.mark.slow
+def test_the_readme_example_runs_and_says_what_it_prints(capsys: pytest.CaptureFixture[str]
+                                                         ) -> None:
+    """The README's Python example (an arm run, a sweep, compare: ~20 s), and the values
+    its comments state."""
+    exec(compile(_readme_code("python"), "README.md", "exec"), {})
+    out = capsys.readouterr().out.splitlines()
+    assert out[0].split()[:2] == ["1", "0"] and out[0].split()[2].startswith("2.54")
+    assert out[1] == "0"  # no bounce on the stiffer surface either
+    assert abs(float(out[2]) - 5.0) < 0.05
+    assert float(out[-1]) < 0.01
