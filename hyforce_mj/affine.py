@@ -301,6 +301,11 @@ def parse(modes: Any, guards: Any, prefix: str = "controller") -> AffineControll
             raise ScenarioError(f"{where}.strict", f"must be true or false, got {strict!r}")
         w = _coefficients(f"{where}.when", g["when"])
         w1, w2, w3, w0 = (w.get(k, 0.0) for k in _U_KEYS)
+        if w1 == w2 == w3 == 0.0 and (w0 < 0.0 or (w0 == 0.0 and strict)):
+            raise ScenarioError(f"{where}.when", f"is constant and never true ({w0:g} "
+                                                 f"{'>' if strict else '>='} 0): the guard "
+                                                 "can never fire; give it an x1, x2 or fc "
+                                                 "coefficient or remove it")
         if ends[0] == ends[1]:
             # a jump to its own mode changes nothing: wherever it holds it fires again at
             # once, for ever (always, when its condition is constant and true)

@@ -23,6 +23,10 @@ With ``sigma > 0``: ``runs`` seeded runs per law with that force noise [N] (samp
 ``noise.sample_time``, 1 ms if 0), seed ``montecarlo.run_seed(seed, 0, i)`` for run i, the
 same for every law (common random numbers); the table gives means (``t_band`` and
 ``rms_after`` over the runs that reached the band, ``in_band`` the fraction that did).
+With ``sigma = 0`` every law runs once with the scenario's own ``[noise]`` (its seed).
+Either way the scenario's ``[sensor]`` stages act; the rows' ``sigma`` is the force noise
+std that acted [N], laws.json's ``sensor`` (``sensing.describe_pipeline``) and a line of
+laws.md and of the figure's title state the noise and every active stage.
 """
 
 from __future__ import annotations
@@ -39,6 +43,7 @@ from .lawset import LAW_NAMES, SHIPPED_LAWS, with_law
 from .montecarlo import run_seed
 from .run import PLANTS, RunResult, run
 from .scenario import Scenario, as_scenario, from_dict
+from .sensing import describe_pipeline
 from .table import Table
 from .trajectory import BOUNCE_DEFINITION, COLUMNS, false_detections, time_rms
 
@@ -52,7 +57,8 @@ COLUMNS_OUT = ("law", "plant", "sigma", "runs", *METRICS, "in_band", "failed")
 
 @dataclass(frozen=True)
 class LawsParams:
-    """What the study runs: law names (or TOML paths), the plant, force noise, runs, seed."""
+    """What the study runs: law names (or TOML paths), the plant, force noise (``--noise``;
+    0: the scenario's own ``[noise]``), runs, seed."""
 
     laws: tuple[str, ...] = LAW_NAMES
     plant: str | None = None
@@ -116,7 +122,8 @@ def metrics(res: RunResult, fd: float) -> dict[str, Any]:
 @dataclass(frozen=True)
 class LawsResult:
     """The study: ``table`` (laws.csv: one row per law), ``markdown`` (laws.md), ``records``
-    (every run's metrics), ``traces`` (each law's first run: t [s], fc [N])."""
+    (every run's metrics), ``traces`` (each law's first run: t [s], fc [N]), ``sensor``
+    (what shaped the measurement: ``sensing.describe_pipeline``)."""
 
     params: LawsParams
     scenario: str
@@ -125,15 +132,19 @@ class LawsResult:
     markdown: str
     records: dict[str, list[dict[str, Any]]]
     traces: dict[str, tuple[np.ndarray, np.ndarray]] = field(repr=False)
+    sensor: dict[str, Any] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
-        """laws.json: the parameters, the definitions, the rows and every run's metrics."""
+        """laws.json: the parameters, the definitions, the rows and every run's metrics;
+        ``noise_source``: "params" (``params.sigma`` > 0, seeded per run) or "scenario" (its
+        own ``[noise]``); ``sensor``: the noise and stages that acted."""
         p = self.params
         return {"scenario": self.scenario, "fd": self.fd, "band": BAND,
                 "params": {"laws": list(p.laws), "plant": p.plant, "sigma": p.sigma,
                            "runs": p.runs, "seed": p.seed},
-                "bounce_definition": BOUNCE_DEFINITION, "definitions": __doc__,
-                "rows": list(self.table), "runs": self.records}
+                "noise_source": "params" if p.sigma > 0 else "scenario",
+                "sensor": self.sensor, "bounce_definition": BOUNCE_DEFINITION,
+                "definitions": __doc__, "rows": list(self.table), "runs": self.records}
 
 
 def _mean(vals: list[Any]) -> float | None:
@@ -147,6 +158,7 @@ def study(scenario: Scenario | str | Path, params: LawsParams) -> LawsResult:
     fd = sc.fd
     plant = params.plant or sc.plant.kind
     rows, records, traces = [], {}, {}
+    sensor: dict[str, Any] = {}
     for law in params.laws:
         base = law_scenario(sc, law)
         recs = []
@@ -160,9 +172,12 @@ def study(scenario: Scenario | str | Path, params: LawsParams) -> LawsResult:
             recs.append(metrics(res, fd) | {"run": i, "seed": s.noise.seed})
             if i == 0:
                 traces[law] = (res.t.copy(), res.fc.copy())
+                # every law runs on the study scenario's [noise] and [sensor] (law_scenario
+                # replaces only the controller): the first run says what acted
+                sensor = sensor or describe_pipeline(s.noise, s.sensor, res.sample_time)
         label = Path(law).stem if law.endswith(".toml") else law
         records[label] = recs
-        row: dict[str, Any] = {"law": label, "plant": plant, "sigma": params.sigma,
+        row: dict[str, Any] = {"law": label, "plant": plant, "sigma": sensor["force_std"],
                                "runs": params.runs}
         for k in METRICS:
             row[k] = _mean([r[k] for r in recs])
@@ -170,14 +185,16 @@ def study(scenario: Scenario | str | Path, params: LawsParams) -> LawsResult:
         row["failed"] = sum(r["termination"] in ("diverged", "zeno") for r in recs)
         rows.append(row)
     table = Table.from_records(COLUMNS_OUT, rows)
-    return LawsResult(params, sc.name, fd, table, _markdown(rows, params, fd), records, traces)
+    return LawsResult(params, sc.name, fd, table, _markdown(rows, params, fd, sensor), records,
+                      traces, sensor)
 
 
 def _f(v: Any, fmt: str) -> str:
     return "-" if v is None else format(v, fmt)
 
 
-def _markdown(rows: list[dict[str, Any]], p: LawsParams, fd: float) -> str:
+def _markdown(rows: list[dict[str, Any]], p: LawsParams, fd: float,
+              sensor: dict[str, Any]) -> str:
     mean = " (mean)" if p.runs > 1 else ""
     md = ["| law | impact [mm/s] | peak fc [N] | overshoot [N] | bounces | switches | "
           "false det. | t in band [s] | rms after [N] |" + (" in band |" if p.runs > 1 else ""),
@@ -189,9 +206,14 @@ def _markdown(rows: list[dict[str, Any]], p: LawsParams, fd: float) -> str:
                   f"{_f(r['false_detections'], '.3g')} | {_f(r['t_band'], '.4g')} | "
                   f"{_f(r['rms_after'], '.3g')} |"
                   + (f" {r['in_band']:.3g} |" if p.runs > 1 else ""))
-    noise = (f"force noise sigma = {p.sigma:g} N, {p.runs} seeded runs per law{mean}"
-             if p.sigma > 0 else "no noise")
-    md += ["", f"fd = {fd:g} N, band |fc - fd| <= {BAND * 100:g} % fd; {noise}. Bounce: "
+    if p.sigma > 0:
+        noise = f"force noise sigma = {p.sigma:g} N, {p.runs} seeded runs per law{mean}"
+    elif sensor["stages"] or sensor["position_std"] > 0 or sensor["velocity_std"] > 0:
+        noise = "one run per law with the scenario's [noise] and [sensor]"
+    else:
+        noise = "no noise, one run per law"
+    md += ["", f"fd = {fd:g} N, band |fc - fd| <= {BAND * 100:g} % fd; {noise}; "
+           f"{sensor['text']}. Bounce: "
            f"{BOUNCE_DEFINITION}. False detection: a jump out of the approach (start) mode "
            "while the true x1 < 0. t in band: from when the true fc stays in the band to the "
            "end ('-': not in it at the end); rms after: RMS of fc - fd from then on."]
@@ -215,7 +237,8 @@ def figure(res: LawsResult, path: str | Path) -> Path:
     ax.set_ylabel("true contact force fc [N]")
     p = res.params
     ax.set_title(f"{res.scenario}: laws compared" + (f", sigma = {p.sigma:g} N (run 0)"
-                                                       if p.sigma > 0 else ""))
+                                                       if p.sigma > 0 else "")
+                 + (f"\n{res.sensor['text']}" if res.sensor else ""), fontsize=10)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7, loc="best")
     fig.tight_layout()

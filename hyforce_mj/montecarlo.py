@@ -45,6 +45,7 @@ from .lawset import LAW_NAMES, with_law
 from .robust import check_range
 from .run import PLANTS, run
 from .scenario import Scenario, as_scenario, from_dict
+from .sensing import describe_pipeline
 from .table import Table
 from .trajectory import BOUNCE_DEFINITION, COLUMNS, Solution, time_rms
 
@@ -217,8 +218,11 @@ def aggregate(recs: list[dict[str, Any]]) -> dict[str, Any]:
             "failed": sum(r["termination"] != "time" for r in recs)}
 
 
-def tables(params: MCParams, records: dict[str, Any]) -> tuple[Table, str, dict[str, Any]]:
-    """(montecarlo.csv as a Table, montecarlo.md, montecarlo.json); deterministic."""
+def tables(params: MCParams, records: dict[str, Any], sensor: dict[str, Any] | None = None
+           ) -> tuple[Table, str, dict[str, Any]]:
+    """(montecarlo.csv as a Table, montecarlo.md, montecarlo.json); deterministic.
+    ``sensor``: what shaped the measurement (``sensing.describe_pipeline``): montecarlo.json's
+    ``sensor`` and a line of montecarlo.md."""
     rows = []
     for law in params.laws:
         for si in range(len(params.sigma)):
@@ -243,6 +247,9 @@ def tables(params: MCParams, records: dict[str, Any]) -> tuple[Table, str, dict[
                             for i in range(params.runs)]
     md += ["", f"Bounce: {BOUNCE_DEFINITION}. False detection: a switch q 0 -> 1 while the "
            "true x1 < 0. rms(fc - fd): true force over the last half of each run."]
+    if sensor is not None:
+        meta["sensor"] = sensor
+        md += ["", sensor["text"] + "."]
     return Table.from_records(AGG_COLUMNS, rows), "\n".join(md) + "\n", meta
 
 
@@ -286,10 +293,13 @@ def montecarlo(scenario: Scenario | str | Path, params: MCParams,
     est = estimate(scenario, params)
     est.check(make_limits(limits, max_rows=max_rows, max_steps=max_steps, max_runs=max_runs))
     raw = copy.deepcopy(scenario.raw)
+    # the runs keep the scenario's [sensor] and x1, x2 noise; force_std is each row's sigma
+    sensor = describe_pipeline(scenario.noise, scenario.sensor, params.sample_time,
+                               force_std=params.sigma)
     tasks = [MCTask(raw, law, si, i, params) for law in params.laws
              for si in range(len(params.sigma)) for i in range(params.runs)]
     return run_study(MonteCarloResult, "montecarlo", "run", one_run, tasks,
                      [t.key for t in tasks], {"scenario_hash": fingerprint(raw), **params.journal()},
-                     lambda recs: tables(params, recs), out, "montecarlo", workers, scheduler,
+                     lambda recs: tables(params, recs, sensor), out, "montecarlo", workers, scheduler,
                      progress,
                      None if announce is None else lambda todo, n: announce(est * (todo / n)))

@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, fields
 from typing import Any
 
@@ -133,6 +133,85 @@ def sensor_config_from_dict(raw: Any, prefix: str = "sensor") -> SensorConfig:
     if cfg.tare and cfg.source != "wrist":
         raise ScenarioError(f"{prefix}.tare", "used only with source = 'wrist'")
     return cfg
+
+
+def describe_pipeline(noise: NoiseConfig, sensor: SensorConfig | None = None,
+                      sample_time: float | None = None,
+                      force_std: float | Sequence[float] | None = None) -> dict[str, Any]:
+    """What shaped the measurement of a study's runs, as one JSON-ready object: the noise
+    (``force_std`` [N], ``position_std`` [mm], ``velocity_std`` [mm/s]; the seeds are the
+    study's own records), the period
+    ``sample_time`` [s] (0: the exact continuous, noise-free simulation), every ``[sensor]``
+    key, ``stages`` (the names of the pipeline's active stages, module docstring order,
+    "noise" for stage 2) and ``text``, the one line every study prints (:func:`sensor_line`).
+
+    ``sample_time``: the period the runs used (default ``noise.sample_time``; the arm's
+    control period when that is 0); ``force_std``: the study's force noise std [N] instead of
+    ``noise.force_std``, one value or one per row (e.g. the Monte Carlo's sigmas)."""
+    s = sensor or SensorConfig()
+    dt = float(noise.sample_time if sample_time is None else sample_time)
+    sig: float | list[float]
+    if force_std is None:
+        sig = float(noise.force_std)
+    elif isinstance(force_std, int | float):
+        sig = float(force_std)
+    else:
+        sig = [float(v) for v in force_std]
+    sigmas = sig if isinstance(sig, list) else [sig]
+    stages = [n for n, on in (("bias", s.bias != 0), ("drift", s.drift > 0),
+                              ("noise", any(v > 0 for v in sigmas)),
+                              ("lowpass", s.lowpass_hz > 0), ("moving_average", s.moving_average > 1),
+                              ("hold", s.hold > 1), ("quantization", s.quantization > 0),
+                              ("delay", s.delay > 0)) if on]
+    d: dict[str, Any] = {"sample_time": dt, "force_std": sig,
+                         "position_std": float(noise.position_std),
+                         "velocity_std": float(noise.velocity_std),
+                         **s.to_dict(), "stages": stages}
+    d["text"] = sensor_line(d)
+    return d
+
+
+def sensor_line(d: dict[str, Any]) -> str:
+    """The short line of a :func:`describe_pipeline` object, e.g. "sensor: sigma 0.5 N,
+    low-pass 50 Hz, delay 2 samples (2 ms), every 1 ms"; "noise-free" when no noise acted,
+    "sensor: exact (continuous, noise-free)" for the exact simulation)."""
+    dt = d["sample_time"]
+    if dt <= 0 and not d["stages"] and d["source"] == "contact":
+        return "sensor: exact (continuous, noise-free)"
+
+    def samples(n: int) -> str:
+        return f"{n} samples ({n * dt * 1e3:g} ms)" if dt > 0 else f"{n} samples"
+
+    sig = d["force_std"]
+    parts = []
+    if d["source"] != "contact":
+        parts.append(f"{d['source']} force" + (" (tared)" if d["tare"] else ""))
+    if d["bias"] != 0:
+        parts.append(f"bias {d['bias']:g} N")
+    if d["drift"] > 0:
+        parts.append(f"drift {d['drift']:g} N/sqrt(s)")
+    if isinstance(sig, list):
+        parts.append(f"sigma {', '.join(f'{v:g}' for v in sig)} N (per row)")
+    elif sig > 0:
+        parts.append(f"sigma {sig:g} N")
+    if d["position_std"] > 0:
+        parts.append(f"x1 noise {d['position_std']:g} mm")
+    if d["velocity_std"] > 0:
+        parts.append(f"x2 noise {d['velocity_std']:g} mm/s")
+    if not any(p.startswith(("sigma", "x1 noise", "x2 noise")) for p in parts):
+        parts.append("noise-free")
+    if d["lowpass_hz"] > 0:
+        parts.append(f"low-pass {d['lowpass_hz']:g} Hz")
+    if d["moving_average"] > 1:
+        parts.append(f"moving average {samples(d['moving_average'])}")
+    if d["hold"] > 1:
+        parts.append(f"hold {samples(d['hold'])}")
+    if d["quantization"] > 0:
+        parts.append(f"quantisation {d['quantization']:g} N")
+    if d["delay"] > 0:
+        parts.append(f"delay {samples(d['delay'])}")
+    parts.append(f"every {dt * 1e3:g} ms" if dt > 0 else "exact (continuous)")
+    return "sensor: " + ", ".join(parts)
 
 
 class ForcePipeline:

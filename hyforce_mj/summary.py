@@ -5,7 +5,8 @@ contacts, impact_velocity, ..., termination) plus the arm's inner-loop metrics
 (:class:`ArmMetrics`, arm runs only) plus the run's context: scenario, plant, law, status
 ("ok" | "failed"), sample_time, design (the designed or given gains and what a phase portrait
 draws), environment (the true surface), design_ke, design_be (the surface the controller was
-designed for), scenario_resolved, scenario_sha256, versions. ``Summary.to_dict()`` is exactly the
+designed for), scenario_resolved, scenario_sha256, versions; ``modes_never_entered`` and
+``guards_never_fired`` (:func:`coverage`). ``Summary.to_dict()`` is exactly the
 ``summary.json`` object (keys in that order, the arm's flattened between the metrics and the
 context); ``Summary.from_dict`` reads one back. Units: N, mm, s (arm masses also in kg, as
 their keys say).
@@ -17,6 +18,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, fields
 from typing import Any
 
+from .affine import AffineController
 from .design import portrait
 from .scenario import Scenario, to_dict
 from .trajectory import Metrics
@@ -115,7 +117,14 @@ class Summary(Metrics):
     #: the impact faster than the design's v* (Sec. V): outside the no-bounce guarantee;
     #: None without a design or without contact
     impact_exceeds_v_max: bool | None
-    notes: tuple[str, ...]  #: values the validation changed on its own (Scenario.notes)
+    #: values the validation changed on its own (Scenario.notes) and what the run ignored
+    #: (:func:`run_notes`)
+    notes: tuple[str, ...]
+    #: the law's modes the run never was in, by name (None: a controller without a known
+    #: structure was given to ``run``)
+    modes_never_entered: tuple[str, ...] | None
+    #: the law's guards that never fired, by name "from -> to" (:func:`coverage`; None as above)
+    guards_never_fired: tuple[str, ...] | None
     law: str  #: "hybrid" | "discontinuous" | "threshold"
     status: str  #: "ok" | "failed" (diverged or zeno)
     sample_time: float  #: control/sensor period [s]; 0: the exact continuous simulation
@@ -139,6 +148,9 @@ class Summary(Metrics):
         if d["surface_step"] is None:  # only runs with a step have the key
             del d["surface_step"]
         d["notes"] = list(self.notes)
+        for k in _COVERAGE:
+            v = d[k]
+            d[k] = None if v is None else list(v)
         return d
 
     def __call__(self) -> dict[str, Any]:
@@ -149,16 +161,95 @@ class Summary(Metrics):
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> Summary:
         """Read a ``summary.json`` object back."""
-        kw: dict[str, Any] = {k: d.get(k) if k == "surface_step" else d[k]
+        kw: dict[str, Any] = {k: d.get(k) if k in _ABSENT_OK else d[k]
                               for k in (*_METRICS, *_CONTEXT)}
         kw["switch_times"] = tuple(kw["switch_times"])
         kw["notes"] = tuple(kw["notes"])
+        for k in _COVERAGE:  # (absent from a summary.json written before they existed)
+            kw[k] = None if kw[k] is None else tuple(kw[k])
         arm = ArmMetrics.from_dict(d) if "inner_loop" in d else None
         return cls(arm=arm, **kw)
 
 
 _METRICS = tuple(f.name for f in fields(Metrics))
 _CONTEXT = tuple(f.name for f in fields(Summary) if f.name not in _METRICS and f.name != "arm")
+_COVERAGE = ("modes_never_entered", "guards_never_fired")
+_ABSENT_OK = {"surface_step", *_COVERAGE}
+
+
+def guard_names(machine: Any) -> list[list[str]]:
+    """Per mode, its guards' names in file order: "from -> to", with `` [k]`` (k: the guard's
+    index among its mode's guards) when the mode has more than one guard to that target."""
+    modes = machine.modes
+    out = []
+    for q, gs in enumerate(machine.guard_table):
+        targets = [g.target for g in gs]
+        out.append([f"{modes[q]} -> {modes[g.target]}"
+                    + (f" [{k}]" if targets.count(g.target) > 1 else "")
+                    for k, g in enumerate(gs)])
+    return out
+
+
+def _fired_guard(guards: Sequence[Any], jump: Any) -> int | None:
+    """Which of a mode's ``guards`` took ``jump`` (``trajectory.Jump``): the one to its
+    target reading its signal; of several, the first that holds at the jump's measured value
+    (``Jump.value``: fc, x1, or an affine guard's left side without its constant)."""
+    cands = [k for k, g in enumerate(guards) if g.target == jump.q_to]
+    same = [k for k in cands if guards[k].signal == jump.signal]
+    cands = same or cands
+    if len(cands) <= 1:
+        return cands[0] if cands else None
+
+    def margin(g: Any) -> float:
+        if g.signal == "fc":
+            v = g.w3 * jump.value + g.w0
+        elif g.signal == "x1":
+            v = g.w1 * jump.value + g.w0
+        else:
+            v = jump.value + g.w0
+        return float(v)
+
+    # the simulator locates a crossing to rounding: a margin a hair below 0 still holds
+    m = [margin(guards[k]) for k in cands]
+    tol = [1e-9 * (1.0 + abs(guards[k].w0)) for k in cands]
+    return next((k for k, v, e in zip(cands, m, tol, strict=True) if v >= -e),
+                cands[max(range(len(m)), key=m.__getitem__)])
+
+
+def coverage(machine: Any, q0: int, jumps: Sequence[Any]
+             ) -> tuple[tuple[str, ...], tuple[str, ...]] | None:
+    """``(modes_never_entered, guards_never_fired)`` of a run of ``machine`` (an
+    ``affine.AffineController``; a built-in law's ``.machine``) started in mode ``q0`` with
+    these jumps: the names of the modes neither the start nor any jump was in, and of the
+    guards (:func:`guard_names`) no jump took, in mode and file order. None when a jump is
+    not one of ``machine``'s (the run's controller was another)."""
+    names = guard_names(machine)
+    entered = {q0} | {j.q_from for j in jumps} | {j.q_to for j in jumps}
+    fired: set[tuple[int, int]] = set()
+    for j in jumps:
+        if not (0 <= j.q_from < len(names) and 0 <= j.q_to < len(names)):
+            return None
+        gs = machine.guard_table[j.q_from]
+        if not any(g.target == j.q_to and g.signal == j.signal for g in gs):
+            return None
+        k = _fired_guard(gs, j)
+        if k is not None:
+            fired.add((j.q_from, k))
+    modes = tuple(m for q, m in enumerate(machine.modes) if q not in entered)
+    guards = tuple(n for q, ns in enumerate(names) for k, n in enumerate(ns)
+                   if (q, k) not in fired)
+    return modes, guards
+
+
+def run_notes(sc: Scenario, plant: str) -> tuple[str, ...]:
+    """What a run of ``sc`` on ``plant`` ignores, one line each naming the key (as
+    ``Scenario.notes`` do for what the validation changed): ``environment.mu`` on the reduced
+    model."""
+    notes = []
+    if plant == "reduced" and sc.environment.mu > 0:
+        notes.append(f"environment.mu: {sc.environment.mu:g} is ignored on the reduced model "
+                     "(it has no tangential motion; plate friction acts on the arm only)")
+    return tuple(notes)
 
 
 STEP_FORCE_TOL = 0.01  #: a run recovered from a surface step: |fc_end - fd| <= this * fd
@@ -201,15 +292,25 @@ def step_outcome(metrics: Metrics, sc: Scenario, contacts: Sequence[Any] = (),
 
 def summarize(metrics: Metrics, arm: ArmMetrics | None, sc: Scenario, plant: str,
               sample_time: float, law: str | None = None, contacts: Sequence[Any] = (),
-              jumps: Sequence[Any] = ()) -> Summary:
+              jumps: Sequence[Any] = (), controller: Any = None) -> Summary:
     """The summary of a run of ``sc`` on ``plant`` (``law``: the controller's name, default
-    the scenario's law)."""
+    the scenario's law; ``controller``: the one the run used, if not the scenario's: its
+    ``machine`` or itself when it is an ``AffineController`` gives the modes and guards of
+    :func:`coverage`; a ``law`` other than the scenario's without one: both None)."""
     base = {k: getattr(metrics, k) for k in _METRICS}
+    machine = getattr(controller, "machine", controller)
+    if machine is None and (law is None or (law == sc.controller.law and sc.affine is None)):
+        machine = sc.build_controller()  # a built-in law: modes position, force; its guards
+        machine = getattr(machine, "machine", machine)
+    found = coverage(machine, sc.initial.q, jumps) if isinstance(machine, AffineController) \
+        else None
+    cov: tuple[Any, Any] = found if found is not None else (None, None)
     des = sc.design if sc.design is not None else sc.robust
     v_max, iv = (des.v_max if des is not None else None), metrics.impact_velocity
     return Summary(**base, arm=arm, scenario=sc.name, plant=plant,
                    impact_exceeds_v_max=None if v_max is None or iv is None else bool(iv > v_max),
-                   notes=tuple(sc.notes), law=law or sc.controller.law,
+                   notes=tuple(sc.notes) + run_notes(sc, plant), modes_never_entered=cov[0],
+                   guards_never_fired=cov[1], law=law or sc.controller.law,
                    status="failed" if metrics.failed else "ok",
                    sample_time=sample_time, design=design_view(sc),
                    environment={"ke": sc.environment.ke, "be": sc.environment.be},

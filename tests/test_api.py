@@ -62,13 +62,32 @@ def _json(obj: dict) -> dict:
     return json.loads(dumps(obj))
 
 
+#: keys added after the reference was recorded (issue 25: they follow "notes"), with their
+#: values: Hc on the nominal case switches once (position -> force), so its way back never
+#: fires; with sigma = 0.5 N it switches 3 times and the discontinuous law bounces (5
+#: switches): both guards fire
+COVERAGE = {"paper_nominal": ([], ["force -> position"]),
+            "fig9_sigma0p5": ([], []), "discontinuous_bounce": ([], [])}
+COVERAGE_KEYS = ("modes_never_entered", "guards_never_fired")
+
+
+def _without_coverage(d: dict) -> tuple[dict, tuple]:
+    """``d`` without the keys of COVERAGE_KEYS (checked to follow "notes"), and their values."""
+    keys = list(d)
+    i = keys.index("notes")
+    assert tuple(keys[i + 1:i + 3]) == COVERAGE_KEYS
+    return {k: v for k, v in d.items() if k not in COVERAGE_KEYS}, tuple(d[k] for k in COVERAGE_KEYS)
+
+
 def test_summary_serialises_to_main_summary_json(nominal: hy.Scenario, tmp_path: Path) -> None:
     """The typed summary's dict is summary.json: the same keys, in the same order, and for
-    the reduced runs the same values as main (62061f8) wrote."""
+    the reduced runs the same values as main (62061f8) wrote (the keys added since: COVERAGE)."""
     for name in ("paper_nominal", "fig9_sigma0p5", "discontinuous_bounce"):
         res = hy.run(ROOT / "scenarios" / f"{name}.toml")
         d = res.summary.to_dict()
         assert set(d.pop("versions")) >= {"hyforce_mj", "numpy", "mujoco"}
+        d, cov = _without_coverage(d)
+        assert cov == COVERAGE[name], name
         assert list(d) == list(REFERENCE[name])
         assert json.loads(json.dumps(d)) == REFERENCE[name], name
         written = hy.write_run(res, tmp_path / name)
@@ -82,6 +101,8 @@ def test_arm_summary_keys_and_metrics(nominal: hy.Scenario) -> None:
     assert res.plant == "arm" and res.arm is not None
     d = res.summary.to_dict()
     d.pop("versions")
+    d, cov = _without_coverage(d)
+    assert cov == ([], ["force -> position"])  # the nominal single switch, on the arm too
     assert list(d) == list(REFERENCE["arm_nominal"])
     assert res.arm.inner_loop in ("native", "python")
     assert len(res.arm.peak_torque_ratio) == 7  # Panda joints

@@ -44,7 +44,7 @@ def cmd(a: argparse.Namespace) -> int:
         announce(est)
     with fraction_bar(enabled(a), f"run {sc.name}") as progress:
         res = run(sc, plant=a.plant, limits=lim, progress=progress)
-    for note in res.scenario.notes:
+    for note in res.summary.notes:  # the scenario's and the run's (summary.run_notes)
         print(f"hyforce: note: {note}", file=sys.stderr)
     summary = write_run(res, out)
     if a.json:

@@ -8,6 +8,8 @@ environment.mu); no other value changed. The test
 ``tests/test_api.py`` holds the typed summary's serialisation to it: the same keys in the same
 order, and (reduced runs) the same values. ``versions`` is dropped (it names the machine's
 packages). The arm run is recorded for its keys only (its numbers belong to the inner loop).
+``modes_never_entered`` and ``guards_never_fired`` (added later, issue 25) are left out too:
+the test checks their values apart (``COVERAGE``) and that they follow ``notes``.
 """
 
 from __future__ import annotations
@@ -39,6 +41,8 @@ def summary(scenario: str, extra: list[str]) -> dict:
         assert rc == 0, rc
     s = json.loads(buf.getvalue())
     s.pop("versions")
+    for k in ("modes_never_entered", "guards_never_fired"):
+        s.pop(k)
     return s
 
 
