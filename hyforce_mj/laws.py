@@ -48,7 +48,7 @@ from .table import Table
 from .trajectory import BOUNCE_DEFINITION, COLUMNS, false_detections, time_rms
 
 __all__ = ["BAND", "LAW_NAMES", "SHIPPED_LAWS", "LawsParams", "LawsResult", "figure",
-           "law_scenario", "metrics", "study", "write"]
+           "law_scenario", "metrics", "study", "title", "write"]
 BAND = 0.05  #: the force band, a fraction of fd
 METRICS = ("impact_velocity", "peak_force", "overshoot", "bounces", "switches",
            "false_detections", "t_band", "rms_after")
@@ -220,6 +220,14 @@ def _markdown(rows: list[dict[str, Any]], p: LawsParams, fd: float,
     return "\n".join(md) + "\n"
 
 
+def title(res: LawsResult) -> str:
+    """laws.png's title: the scenario, ``--noise`` and the sensor line (what acted)."""
+    p = res.params
+    return (f"{res.scenario}: laws compared"
+            + (f", sigma = {p.sigma:g} N (run 0)" if p.sigma > 0 else "")
+            + (f"\n{res.sensor['text']}" if res.sensor else ""))
+
+
 def figure(res: LawsResult, path: str | Path) -> Path:
     """The true force of each law's first run against t, with fd and the band -> PNG."""
     from matplotlib.figure import Figure
@@ -235,10 +243,7 @@ def figure(res: LawsResult, path: str | Path) -> Path:
         ax.plot(t, fc, lw=1.2, ls=styles[i % len(styles)], label=Path(law).stem)
     ax.set_xlabel("t [s]")
     ax.set_ylabel("true contact force fc [N]")
-    p = res.params
-    ax.set_title(f"{res.scenario}: laws compared" + (f", sigma = {p.sigma:g} N (run 0)"
-                                                       if p.sigma > 0 else "")
-                 + (f"\n{res.sensor['text']}" if res.sensor else ""), fontsize=10)
+    ax.set_title(title(res), fontsize=10)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7, loc="best")
     fig.tight_layout()

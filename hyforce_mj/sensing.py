@@ -180,7 +180,8 @@ def sensor_line(d: dict[str, Any]) -> str:
         return "sensor: exact (continuous, noise-free)"
 
     def samples(n: int) -> str:
-        return f"{n} samples ({n * dt * 1e3:g} ms)" if dt > 0 else f"{n} samples"
+        word = f"{n} sample" + ("s" if n != 1 else "")
+        return f"{word} ({n * dt * 1e3:g} ms)" if dt > 0 else word
 
     sig = d["force_std"]
     parts = []

@@ -317,3 +317,99 @@ def test_loop_rate_matches_the_built_in_bound() -> None:
     assert a.loop_rate(env.ke, env.be, 1.0) == pytest.approx(
         loop_rate(sc.controller, env, 1.0), rel=1e-12)
     assert math.isfinite(a.loop_rate(env.ke, env.be, 1.0))
+
+
+@pytest.mark.parametrize(("when", "strict"), [("{ const = -1.0 }", "false"),
+                                              ("{ const = 0.0 }", "true"),
+                                              ("{ fc = 0.0, const = -0.5 }", "false")])
+def test_a_constant_never_true_guard_is_refused(tmp_path: Path, when: str, strict: str) -> None:
+    """-1 >= 0, 0 > 0: a guard that can never fire is refused naming its condition (as a
+    self-loop that always holds is)."""
+    bad = THREE_MODE.replace("when = { fc = -1.0, const = 0.2 }\nstrict = true",
+                             f"when = {when}\nstrict = {strict}")
+    assert bad != THREE_MODE
+    with pytest.raises(hy.ScenarioError) as e:
+        _three_mode(tmp_path, bad)
+    assert e.value.field == "controller.guard[2].when"
+    assert "never true" in e.value.message and "can never fire" in e.value.message
+    # a constant condition that always holds, to another mode, is still a valid guard
+    ok = THREE_MODE.replace("when = { fc = -1.0, const = 0.2 }\nstrict = true",
+                            "when = { const = 0.0 }\nstrict = false")
+    assert _three_mode(tmp_path, ok).affine is not None
+
+
+RETRACT = """
+[[controller.mode]]      # no guard leads here
+name = "retract"
+u = { x1 = -4.0, x2 = -3.0, const = -8.0 }
+[[controller.guard]]
+from = "retract"
+to = "approach"
+when = { x1 = -1.0, const = -1.0 }
+"""
+
+
+def test_summary_lists_the_modes_never_entered_and_the_guards_never_fired(
+        tmp_path: Path) -> None:
+    """The three-mode law enters approach, press, force (2 jumps: approach -> press -> force)
+    and stays in force mode (its fc oscillates towards 3 N, u = -fc + 6 = fc, above its way
+    back at 0.2 N); a fourth mode no guard leads to is never entered, its guard never fires."""
+    head, tail = THREE_MODE.split("[initial]")
+    sc = _three_mode(tmp_path, head + RETRACT + "[initial]" + tail)
+    res = hy.run(sc)
+    s = res.summary
+    assert [(j.q_from, j.q_to) for j in res.jumps] == [(0, 1), (1, 2)]
+    after = res.t > res.jumps[1].t
+    assert res.fc[after].min() > 0.2  # force -> approach (fc < 0.2) never held
+    assert s.modes_never_entered == ("retract",)
+    assert s.guards_never_fired == ("force -> approach", "retract -> approach")
+    d = s.to_dict()
+    assert d["modes_never_entered"] == ["retract"] and hy.Summary.from_dict(d) == s
+    # started in retract: it is entered, and its guard fires at x1 <= -1 mm (x1(0) = -2 mm)
+    s2 = hy.run(sc.with_values(initial={"q": "retract"})).summary
+    assert s2.modes_never_entered == () and "retract -> approach" not in s2.guards_never_fired
+
+
+def test_which_of_two_guards_to_one_mode_fired() -> None:
+    """Hc as data with a second position -> force guard first in file order, fc >= 50 N (the
+    run never gets there): the jump at fc = gamma2 is the second guard's; both are named
+    with their index among the mode's guards."""
+    text = (ROOT / "scenarios" / "affine_hybrid.toml").read_text()
+    first = '[[controller.guard]]          # fc >= gamma2'
+    extra = ('[[controller.guard]]\nfrom = "position"\nto = "force"\n'
+             'when = { fc = 1.0, const = -50.0 }\n\n')
+    sc = hy.scenario.from_dict(__import__("tomllib").loads(text.replace(first, extra + first)))
+    s = hy.run(sc.with_values(run={"duration": 3.0})).summary
+    assert s.switches == 1
+    assert s.guards_never_fired == ("position -> force [0]", "force -> position")
+    assert s.modes_never_entered == ()
+
+
+def test_the_built_in_laws_report_their_guards() -> None:
+    """The built-in laws: guards named position -> force and force -> position; the
+    discontinuous law's bounce run takes both, the nominal Hc run only the first."""
+    s = hy.run(ROOT / "scenarios" / "discontinuous_bounce.toml").summary
+    assert s.switches >= 2 and s.guards_never_fired == () and s.modes_never_entered == ()
+    n = hy.run(hy.load(ROOT / "scenarios" / "paper_nominal.toml")
+               .with_values(run={"duration": 2.0})).summary
+    assert n.switches == 1 and n.guards_never_fired == ("force -> position",)
+    # a controller given to run() without the scenario's structure: not claimed
+    s3 = hy.run(ROOT / "scenarios" / "paper_nominal.toml",
+                controller=_Named(hy.load(ROOT / "scenarios" / "paper_nominal.toml")
+                                  .build_controller()))
+    assert s3.summary.modes_never_entered is None and s3.summary.guards_never_fired is None
+
+
+class _Named:
+    """A controller of the user's, named "mine" (its structure unknown to the summary)."""
+
+    name = "mine"
+
+    def __init__(self, inner: object) -> None:
+        self.inner = inner
+
+    def output(self, q: int, y: hy.Measurement) -> float:
+        return float(self.inner.output(q, y))  # type: ignore[attr-defined]
+
+    def settle(self, q: int, y: hy.Measurement) -> int:
+        return int(self.inner.settle(q, y))  # type: ignore[attr-defined]

@@ -218,3 +218,25 @@ def test_arm_metrics_must_mirror_the_plant() -> None:
         hy.ArmMetrics.from_plant(d | {"sliding": {}})
     optional = {"mu", "max_friction_prediction_error_n"}
     assert hy.ArmMetrics.from_plant({k: v for k, v in d.items() if k not in optional}).mu is None
+
+
+def test_mu_on_the_reduced_model_is_noted(nominal: hy.Scenario, tmp_path: Path,
+                                          capsys: pytest.CaptureFixture[str]) -> None:
+    """environment.mu acts on the arm only: a reduced run says it ignored it (summary notes,
+    and hyforce run's stderr as for the arm's bilateral note), a run without friction has no
+    note."""
+    res = hy.run(nominal.with_values(environment={"mu": 0.5}, run={"duration": 1.0}))
+    assert res.summary.notes == ("environment.mu: 0.5 is ignored on the reduced model (it "
+                                 "has no tangential motion; plate friction acts on the arm "
+                                 "only)",)
+    assert hy.run(nominal.with_values(run={"duration": 1.0})).summary.notes == ()
+    from hyforce_mj.cli import main
+
+    sc = tmp_path / "mu.toml"
+    sc.write_text(NOMINAL.read_text().replace("duration = 10.0", "duration = 1.0")
+                  .replace("be = 0.3", "be = 0.3\nmu = 0.5"))
+    assert main(["run", str(sc), "--out", str(tmp_path / "o")]) == 0
+    err = [ln for ln in capsys.readouterr().err.splitlines() if "note:" in ln]
+    assert err == ["hyforce: note: " + res.summary.notes[0]]
+    assert json.loads((tmp_path / "o" / "summary.json").read_text())["notes"] == list(
+        res.summary.notes)

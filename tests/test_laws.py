@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 
@@ -141,3 +142,54 @@ def test_cli_writes_the_table_and_refuses_bad_flags(tmp_path: Path,
     assert main(["laws", str(sc), "--noise", "0.5", "--out", str(out)]) == 2
     assert "--runs" in capsys.readouterr().err
     assert np.isfinite(float(csv[1].split(",")[5]))
+
+
+NOISY_SENSOR = {"lowpass_hz": 50.0, "delay": 2}  #: the newcomer's [sensor] (issue 25 item 2)
+
+
+def test_the_scenarios_noise_and_sensor_are_what_the_study_says(nominal: hy.Scenario,
+                                                                 tmp_path: Path) -> None:
+    """Without --noise the scenario's own sigma = 0.5 N, low-pass and delay act: laws.json,
+    laws.md and the figure's title say so (never "no noise"), the rows' sigma is the
+    scenario's, and the rms after is that of the scenario's own run (and not the
+    noise-free one's)."""
+    from hyforce_mj.laws import title, write
+
+    sc = nominal.with_values(noise={"force_std": 0.5, "sample_time": 1e-3, "seed": 1},
+                             sensor=NOISY_SENSOR)
+    res = study(sc, LawsParams(laws=("hybrid", "threshold")))
+    clean = study(nominal, LawsParams(laws=("hybrid", "threshold")))
+    s = res.to_dict()["sensor"]
+    assert (s["force_std"], s["sample_time"], s["lowpass_hz"], s["delay"]) == \
+        (sc.noise.force_std, sc.noise.sample_time, sc.sensor.lowpass_hz, sc.sensor.delay)
+    assert s["stages"] == ["noise", "lowpass", "delay"]
+    line = "sensor: sigma 0.5 N, low-pass 50 Hz, delay 2 samples (2 ms), every 1 ms"
+    assert s["text"] == line and line in res.markdown and line in title(res)
+    assert "no noise" not in res.markdown and res.to_dict()["noise_source"] == "scenario"
+    assert [r["sigma"] for r in res.table] == [0.5, 0.5]
+    # the rms claimed is the rms of the scenario's own (noisy, filtered, delayed) run
+    own = metrics(hy.run(law_scenario(sc, "hybrid")), sc.fd)
+    row = next(iter(res.table))
+    assert row["rms_after"] == own["rms_after"] and row["switches"] == own["switches"]
+    quiet = next(iter(clean.table))
+    assert row["rms_after"] > 2 * quiet["rms_after"]  # 0.096 N against 0.042 N noise-free (3 s)
+    assert quiet["sigma"] == 0.0 and "no noise" in clean.markdown
+    assert clean.sensor["text"] == "sensor: exact (continuous, noise-free)"
+    files = write(res, tmp_path / "laws")
+    on_disk = json.loads(files[2].read_text())
+    assert on_disk["sensor"] == s and line in files[1].read_text()
+
+
+def test_noise_flag_keeps_the_sensor_stages_in_every_output(nominal: hy.Scenario) -> None:
+    """--noise 0.5 --runs 2 on a scenario with a low-pass and a delay: the stages acted
+    (fm of the first run is the low-passed, delayed noisy force) and are recorded."""
+    sc = nominal.with_values(run={"duration": 2.0}, noise={"sample_time": 1e-3},
+                             sensor=NOISY_SENSOR)
+    res = study(sc, LawsParams(laws=("hybrid",), sigma=0.5, runs=2, seed=3))
+    s = res.sensor
+    assert (s["force_std"], s["lowpass_hz"], s["delay"]) == (0.5, 50.0, 2)
+    assert res.to_dict()["noise_source"] == "params"
+    assert "force noise sigma = 0.5 N, 2 seeded runs per law (mean)" in res.markdown
+    assert "low-pass 50 Hz, delay 2 samples (2 ms)" in res.markdown
+    assert "low-pass 50 Hz" in json.dumps(res.to_dict())
+

@@ -162,3 +162,23 @@ def test_time_rms_counts_time_not_rows() -> None:
     # by hand: e = 0, 1 at t = 0, 2: sqrt(((0 + 1)/2 * 2) / 2)
     assert time_rms(np.array([0.0, 2.0]), np.array([0.0, 1.0])) == pytest.approx(math.sqrt(0.5))
     assert math.isnan(time_rms(np.array([]), np.array([])))
+
+
+def test_the_sensor_stages_are_recorded(sc, tmp_path) -> None:
+    """montecarlo.json's ``sensor`` holds the scenario's [sensor] stages and x1 noise (they act
+    in every run) with the rows' sigmas at the study's period; montecarlo.md says them."""
+    noisy = sc.with_values(run={"duration": 1.0}, noise={"position_std": 0.001, "sample_time": 1e-3},
+                           sensor={"lowpass_hz": 50.0, "delay": 2})
+    params = hy.MCParams(sigma=(0.0, 0.5), runs=1, laws=("hybrid",), seed=1, sample_time=1e-3)
+    res = hy.montecarlo(noisy, params, tmp_path / "mc", workers=1)
+    s = json.loads((tmp_path / "mc" / "montecarlo.json").read_text())["sensor"]
+    assert s == res.meta["sensor"]
+    assert (s["force_std"], s["position_std"], s["lowpass_hz"], s["delay"], s["sample_time"]) \
+        == ([0.0, 0.5], 0.001, 50.0, 2, 1e-3)
+    line = ("sensor: sigma 0, 0.5 N (per row), x1 noise 0.001 mm, low-pass 50 Hz, "
+            "delay 2 samples (2 ms), every 1 ms")
+    assert s["text"] == line and line in (tmp_path / "mc" / "montecarlo.md").read_text()
+    # the stages did act: the sigma = 0 run equals the scenario's own sampled run
+    own = hy.run(noisy.with_values(noise={"seed": run_seed(1, 0, 0)}))
+    rec = one_run(MCTask(noisy.raw, "hybrid", 0, 0, params))
+    assert rec["switches"] == own.metrics.switches and rec["final_fc"] == own.metrics.final_force

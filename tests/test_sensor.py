@@ -191,3 +191,36 @@ def test_wrist_scenario_on_the_reduced_model_reads_the_contact_force() -> None:
                                sensor={"source": "wrist", "tare": True, "delay": 2})
     fc, fm = per_sample(run(sc, plant="reduced", period=sc.arm.control_period))
     assert np.array_equal(fm[2:], fc[:-2])
+
+
+def test_describe_pipeline_records_the_scenarios_stages_and_says_them_in_one_line() -> None:
+    """describe_pipeline: every [sensor] key and the noise as the scenario has them, the
+    active stages in the pipeline's order, and the line the studies print (delays and windows
+    in samples and in ms at the sampling period)."""
+    from hyforce_mj.sensing import describe_pipeline
+
+    sc = load(NOMINAL).with_values(
+        noise={"force_std": 0.5, "position_std": 0.01, "sample_time": 2e-3},
+        sensor={"bias": 0.2, "lowpass_hz": 50.0, "hold": 2, "quantization": 0.01, "delay": 3})
+    d = describe_pipeline(sc.noise, sc.sensor)
+    assert {k: d[k] for k in sc.sensor.to_dict()} == sc.sensor.to_dict()
+    assert (d["force_std"], d["position_std"], d["velocity_std"], d["sample_time"]) == \
+        (0.5, 0.01, 0.0, 2e-3)
+    assert d["stages"] == ["bias", "noise", "lowpass", "hold", "quantization", "delay"]
+    assert d["text"] == ("sensor: bias 0.2 N, sigma 0.5 N, x1 noise 0.01 mm, low-pass 50 Hz, "
+                         "hold 2 samples (4 ms), quantisation 0.01 N, delay 3 samples (6 ms), "
+                         "every 2 ms")
+    # a study's own sigma (one per row) replaces the scenario's; noise-free stages still act
+    rows = describe_pipeline(sc.noise, sc.sensor, 1e-3, force_std=(0.0, 1.0))
+    assert rows["force_std"] == [0.0, 1.0] and rows["sample_time"] == 1e-3
+    assert rows["text"].startswith("sensor: bias 0.2 N, sigma 0, 1 N (per row), x1 noise")
+    assert "delay 3 samples (3 ms), every 1 ms" in rows["text"]
+    quiet = describe_pipeline(sc.noise, SensorConfig(delay=1), force_std=0.0)
+    assert quiet["stages"] == ["delay"]
+    # position noise is noise: not "noise-free"
+    assert quiet["text"] == "sensor: x1 noise 0.01 mm, delay 1 sample (2 ms), every 2 ms"
+    exact = load(NOMINAL)
+    assert describe_pipeline(exact.noise, exact.sensor)["text"] == \
+        "sensor: exact (continuous, noise-free)"
+    assert describe_pipeline(exact.noise, exact.sensor, 1e-3)["text"] == \
+        "sensor: noise-free, every 1 ms"
