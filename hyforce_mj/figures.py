@@ -33,6 +33,7 @@ from .plots import phase_portrait, time_series
 from .results import read_trajectory
 from .run import RunResult, run
 from .scenario import SHIPPED, Scenario, from_dict, load, resolve
+from .sensing import describe_pipeline
 from .summary import design_view
 from .sweep import PAPER
 
@@ -145,7 +146,13 @@ def fig9(sc: Scenario, path: str | Path, sigmas: tuple[float, ...] | None = None
     runs = [run(sc)] + [run(sc.with_values(noise=n)) for n in noise]
     des = design_view(sc)
     vmax = des.get("v_max")
-    labels = ["no noise"]
+    # a scenario's own noise and [sensor] stages act too: said, never "no noise" where some did
+    own = describe_pipeline(sc.noise, sc.sensor, runs[0].sample_time)
+    labels = ["no noise" if own["ideal"] else own["text"].removeprefix("sensor: ")]
+    rest = describe_pipeline(sc.noise, sc.sensor, runs[-1].sample_time if noise else 0.0,
+                             force_std=0.0)
+    extra = "" if rest["ideal"] else ("\nin every run: " + rest["text"].removeprefix("sensor: ")
+                                      .replace("noise-free, ", ""))
     for s, r in zip(sigmas, runs[1:], strict=True):
         iv = r.metrics.impact_velocity
         fast = (f"; impact {iv:.3g} mm/s > v*" if vmax is not None and iv is not None
@@ -156,7 +163,8 @@ def fig9(sc: Scenario, path: str | Path, sigmas: tuple[float, ...] | None = None
     colours = ["k", "tab:orange", "tab:purple", "tab:red", "tab:brown", "tab:cyan"]  # no green:
     with matplotlib.rc_context({"axes.prop_cycle": cycler(color=colours)}):  # V_F = r_max is green
         p = phase_portrait([(r.solution.data, lab) for r, lab in zip(runs, labels, strict=True)],
-                           des, path, f"Fig. 9: force noise ({sc.name}; noise of fig9_sigma*.toml)",
+                           des, path, f"Fig. 9: force noise ({sc.name}; noise of fig9_sigma*.toml)"
+                           + extra,
                            dashed_first=True)
     return p, runs
 

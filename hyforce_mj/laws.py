@@ -208,7 +208,7 @@ def _markdown(rows: list[dict[str, Any]], p: LawsParams, fd: float,
                   + (f" {r['in_band']:.3g} |" if p.runs > 1 else ""))
     if p.sigma > 0:
         noise = f"force noise sigma = {p.sigma:g} N, {p.runs} seeded runs per law{mean}"
-    elif sensor["stages"] or sensor["position_std"] > 0 or sensor["velocity_std"] > 0:
+    elif not sensor["ideal"]:
         noise = "one run per law with the scenario's [noise] and [sensor]"
     else:
         noise = "no noise, one run per law"

@@ -143,7 +143,9 @@ def describe_pipeline(noise: NoiseConfig, sensor: SensorConfig | None = None,
     study's own records), the period
     ``sample_time`` [s] (0: the exact continuous, noise-free simulation), every ``[sensor]``
     key, ``stages`` (the names of the pipeline's active stages, module docstring order,
-    "noise" for stage 2) and ``text``, the one line every study prints (:func:`sensor_line`).
+    "noise" for stage 2), ``ideal`` (the controller sees the true x1, x2, fc: no noise, no
+    stage, the contact force; sampled or not) and ``text``, the one line every study prints
+    (:func:`sensor_line`).
 
     ``sample_time``: the period the runs used (default ``noise.sample_time``; the arm's
     control period when that is 0); ``force_std``: the study's force noise std [N] instead of
@@ -167,6 +169,8 @@ def describe_pipeline(noise: NoiseConfig, sensor: SensorConfig | None = None,
                          "position_std": float(noise.position_std),
                          "velocity_std": float(noise.velocity_std),
                          **s.to_dict(), "stages": stages}
+    d["ideal"] = not stages and s.source == "contact" and noise.position_std == 0 \
+        and noise.velocity_std == 0
     d["text"] = sensor_line(d)
     return d
 

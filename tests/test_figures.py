@@ -179,3 +179,27 @@ def test_runs_of_other_designs_draw_no_design(sc, tmp_path: Path) -> None:
     assert figures.same_design(a, dict(a))
     assert not figures.same_design(a, design_view(figures.redesign(sc, 25.0)))
     assert figures._plural(1, "switch") == "1 switch" and figures._plural(3, "switch") == "3 switches"
+
+
+def test_fig9_says_the_scenarios_own_noise_and_stages(sc, tmp_path: Path,
+                                                      monkeypatch: pytest.MonkeyPatch) -> None:
+    """Fig. 9 of a scenario with its own noise and [sensor]: the reference curve is labelled
+    with what acted (not "no noise") and the title names the stages every run has; the
+    paper's nominal case keeps "no noise" and its title."""
+    seen: list[tuple[list[str], str]] = []
+
+    def record(curves, des, path, title, **kw):  # noqa: ANN001, ANN003, ANN202
+        seen.append(([lab for _, lab in curves], title))
+        return Path(path)
+
+    monkeypatch.setattr(figures, "phase_portrait", record)
+    short = sc.with_values(run={"duration": 1.0})
+    noisy = short.with_values(noise={"force_std": 0.5, "sample_time": 1e-3, "seed": 1},
+                              sensor={"lowpass_hz": 50.0, "delay": 2})
+    figures.fig9(noisy, tmp_path / "a.png", sigmas=(1.0,))
+    figures.fig9(short, tmp_path / "b.png", sigmas=(1.0,))
+    (lab_noisy, title_noisy), (lab_clean, title_clean) = seen
+    assert lab_noisy[0] == "sigma 0.5 N, low-pass 50 Hz, delay 2 samples (2 ms), every 1 ms"
+    assert title_noisy.endswith("\nin every run: low-pass 50 Hz, delay 2 samples (2 ms), "
+                                "every 1 ms")
+    assert lab_clean[0] == "no noise" and "\n" not in title_clean
