@@ -11,6 +11,8 @@ the unilateral law too. Metrics (public JSON keys)::
                           change and switch of either plant
     switches, bounces     {"reduced": n, "arm": n}
     switch_time_diff_max  max |t_switch_arm - t_switch_red| [s] (pairwise, equal counts)
+    sensor                the noise and [sensor] stages both runs had
+                          (sensing.describe_pipeline)
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ import numpy as np
 
 from .run import RunResult, run
 from .scenario import Scenario, as_scenario
+from .sensing import describe_pipeline
 
 EVENT_WINDOW = 5e-3  #: s, half-width of the windows excluded from the force error
 
@@ -111,4 +114,5 @@ def agreement(red: RunResult, arm: RunResult, window: float = EVENT_WINDOW) -> d
         "termination": {"reduced": sr.termination, "arm": sa.termination},
         "plant_mass": red.scenario.plant.mass,
         "arm": arm.arm.to_dict() if arm.arm is not None else {},
+        "sensor": describe_pipeline(sc.noise, sc.sensor, period),
     }

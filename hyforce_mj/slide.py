@@ -37,6 +37,7 @@ from .errors import InputError, RunError
 from .results import atomic_dir, dumps, versions
 from .run import RunResult, run
 from .scenario import Scenario, to_dict
+from .sensing import describe_pipeline
 from .trajectory import COLUMNS
 
 TAIL = 0.5  #: s simulated after the longest motion ends
@@ -216,8 +217,13 @@ class Study:
 
     def summary(self) -> dict[str, Any]:
         return {"scenario": self.scenario.name, "duration": self.duration, "rows": self.rows,
-                "definitions": ROW_DEFINITIONS, "scenario_resolved": to_dict(self.scenario),
-                "versions": versions()}
+                "definitions": ROW_DEFINITIONS, "sensor": self.sensor(),
+                "scenario_resolved": to_dict(self.scenario), "versions": versions()}
+
+    def sensor(self) -> dict[str, Any]:
+        """The noise and [sensor] stages every case ran with (sensing.describe_pipeline)."""
+        first = next(iter(self.runs.values()), self.reduced)  # the arm's cases' period
+        return describe_pipeline(self.scenario.noise, self.scenario.sensor, first.sample_time)
 
 
 def study(sc: Scenario, speeds: tuple[float, ...] = (20.0, 50.0),
@@ -277,7 +283,8 @@ def markdown(st: Study) -> str:
     assert t is not None
     lines += ["", f"Scenario `{st.scenario.name}`: {t.path} of {t.length:g} mm at "
                   f"direction {t.direction_deg:g} deg in the plate's tangent frame, ramps "
-                  f"{t.ramp:g} s, start {t.start!r} (+{t.settle:g} s), runs of {st.duration:g} s."]
+                  f"{t.ramp:g} s, start {t.start!r} (+{t.settle:g} s), runs of {st.duration:g} s; "
+                  f"{st.sensor()['text']}."]
     lines += [f"- {k}: {v}" for k, v in ROW_DEFINITIONS.items()]
     return "\n".join(lines) + "\n"
 

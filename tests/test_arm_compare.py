@@ -149,3 +149,14 @@ def test_arm_timestep_too_large_for_stiffness_is_refused() -> None:
     assert e.value.field == "arm.timestep" and "use <=" in str(e.value)
     ok = float(str(e.value).rsplit("use <= ", 1)[1].split(" s")[0])
     assert 8e-4 < ok < 1e-3  # measured 8.85e-4 s = 0.3 / sqrt(5e5 N/m / 4.36 kg)
+
+
+def test_compare_says_the_noise_both_plants_had(capsys) -> None:
+    """arm_noisy: sigma = 0.5 N at the 1 ms control period on both plants, in the JSON and in
+    the printed report (issue 25.2)."""
+    r = compare(load(ARM.parent / "arm_noisy.toml").with_values(run={"duration": 0.5}))
+    s = r["sensor"]
+    assert (s["force_std"], s["sample_time"], s["stages"]) == (0.5, 1e-3, ["noise"])
+    assert s["text"] == "sensor: sigma 0.5 N, every 1 ms"
+    assert main(["compare", str(ARM.parent / "arm_noisy.toml"), "--duration", "0.5"]) == 0
+    assert "  sensor: sigma 0.5 N, every 1 ms\n" in capsys.readouterr().out

@@ -10,6 +10,7 @@ on the cone, the closed-form same-step force); MuJoCo's documented elliptic midd
 
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 
@@ -391,6 +392,10 @@ def test_study_writes_tables_and_figures(tmp_path: Path) -> None:
     assert {f.name for f in files} == {"slide.json", "slide.csv", "slide.md", "force.png",
                                        "path.png", "tracking.png"}
     assert (tmp_path / "slide" / "slide.csv").read_text().splitlines()[0] == ",".join(ROW_KEYS)
+    # what the measurement was: noise-free, sampled at the arm's control period (issue 25.2)
+    sensor = json.loads((tmp_path / "slide" / "slide.json").read_text())["sensor"]
+    assert sensor["text"] == "sensor: noise-free, every 1 ms" and sensor["ideal"]
+    assert sensor["text"] in (tmp_path / "slide" / "slide.md").read_text()
     for png in ("force.png", "path.png", "tracking.png"):
         with Image.open(tmp_path / "slide" / png) as im:
             assert im.format == "PNG" and len(np.unique(np.asarray(im.convert("L")))) > 20

@@ -36,6 +36,7 @@ def cmd(a: argparse.Namespace) -> int:
         res = compare(sc, duration=a.duration, progress=progress)
     if not emit(res, a.out, a.json):
         print(f"{res['scenario']}: reduced vs arm at {res['sample_time']:g} s control period")
+        print(f"  {res['sensor']['text']}")
         print(f"  max |dx1| = {res['max_dx']:.3g} mm = {100 * res['max_dx_rel']:.3g} % of fd/ke")
         print(f"  max |dfc| = {res['force_err']:.3g} N = {100 * res['force_err_rel']:.3g} % of fd "
               f"(outside +-{1e3 * res['event_window']:g} ms of events)")
