@@ -28,7 +28,21 @@ class DesignError(InputError):
 
 
 class RunError(HyforceError):
-    """A run failed (CLI exit code 3): diverged, Zeno guard, saturation past its limit."""
+    """A run failed (CLI exit code 3): diverged, Zeno guard, saturation past its limit.
+    ``termination``: the run's (e.g. "zeno"), "" when the error is not a run's end."""
+
+    def __init__(self, message: str, termination: str = "") -> None:
+        self.message, self.termination = message, termination
+        super().__init__(message)
+
+    @property
+    def headline(self) -> str:
+        """The CLI's line after "hyforce: ": ``run failed (zeno): mode chatters ...``
+        (``run failed: MESSAGE`` without a termination), the words said once."""
+        return f"run failed{f' ({self.termination})' if self.termination else ''}: {self.message}"
+
+    def __reduce__(self) -> tuple[type, tuple[str, str]]:
+        return (type(self), (self.message, self.termination))
 
 
 class OutputError(HyforceError):

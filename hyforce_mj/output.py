@@ -93,9 +93,14 @@ def _figures(folder: Path, data: np.ndarray, summary: dict[str, Any]) -> list[Pa
     title = f"{summary['scenario']} ({summary['plant']}, {summary['law']})"
     iv, it = summary.get("impact_velocity"), summary.get("impact_time")
     impact = (0.0, float(iv)) if iv is not None and it is not None else None
+    modes, law = _mode_names(summary), _affine_law(summary)
+    contact = summary.get("scenario_resolved", {}).get("plant", {}).get("contact", "bilateral")
+    if summary.get("plant") == "arm":
+        contact = "unilateral"  # MuJoCo's contact cannot pull
     return [
-        phase_portrait([(data, summary["scenario"])], des, folder / "phase.png", title, impact),
-        time_series(data, des, folder / "timeseries.png", title, _mode_names(summary)),
+        phase_portrait([(data, summary["scenario"])], des, folder / "phase.png", title, impact,
+                       modes=modes, law=law, contact=contact),
+        time_series(data, des, folder / "timeseries.png", title, modes, law),
     ]
 
 
@@ -103,6 +108,17 @@ def _mode_names(summary: dict[str, Any]) -> list[str] | None:
     """An affine law's mode names, from the summary's resolved scenario (else None)."""
     modes = summary.get("scenario_resolved", {}).get("controller", {}).get("mode")
     return [str(m["name"]) for m in modes] if isinstance(modes, list) else None
+
+
+def _affine_law(summary: dict[str, Any]) -> Any:
+    """An affine law's controller, rebuilt from the summary's resolved scenario (its
+    ``mode`` and ``guard`` tables), else None (a built-in law: drawn as before)."""
+    from .affine import parse
+
+    c = summary.get("scenario_resolved", {}).get("controller", {})
+    if c.get("law") != "affine" or not isinstance(c.get("mode"), list):
+        return None
+    return parse(c["mode"], c.get("guard"))
 
 
 def plot_run(folder: str | Path) -> list[Path]:

@@ -113,7 +113,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except RunError as e:
         if debug:
             raise
-        print(f"hyforce: run failed: {e}", file=sys.stderr)
+        print(f"hyforce: {e.headline}", file=sys.stderr)
         return EXIT_RUN
     except HyforceError as e:
         if debug:

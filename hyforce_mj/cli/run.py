@@ -52,7 +52,7 @@ def cmd(a: argparse.Namespace) -> int:
     else:
         print_summary(summary, out)
     if res.failed:
-        raise RunError(f"run failed ({res.solution.termination}): {res.solution.message}")
+        raise RunError(res.solution.message, res.solution.termination)
     return 0
 
 
