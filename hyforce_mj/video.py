@@ -8,9 +8,13 @@ film a 1-D scene built here (a block on a slide joint above a soft pad on a plat
 compresses by the penetration and turns orange with the force), placed from ``x1(t)`` of the
 run's trajectory; lengths are magnified (the overlay states the factor).
 
-Overlay (Pillow): mode badge (POSITION blue / FORCE red, as in plots.MODE_COLOURS), time, a
-strip chart of the measured force f_m [N] against f_d, gamma1, gamma2 with a force scale [N]
-and a time axis [s] (the scale grows when the force passes its top: no peak is clipped), a
+Overlay (Pillow): mode badge (the mode's name in its colour, by name as in the figures:
+``plots.mode_colours``, POSITION blue / FORCE red for the built-in laws), time, a strip chart
+of the measured force f_m [N] against f_d and the law's force thresholds (gamma1, gamma2 of
+the hybrid and threshold laws; each guard "measured force >= c" or "<= c" of an affine law,
+in the colour of the mode it jumps to; none for the discontinuous law, which switches on x1)
+with a force scale [N] and a time axis [s] (the scale grows when the force passes its top:
+no peak is clipped), a
 magnified normal-distance gauge (x1 [mm], the surface at 0: the 1 mm approach is invisible at
 arm scale), and the key of the plate's colour (the measured force, 0 to 1.5 fd).
 The file appears whole or not at all (temporary name in the same folder, then ``os.replace``).
@@ -39,6 +43,7 @@ from .budget import Estimate, Hint, Limits, estimate_frames, estimate_run
 from .budget import limits as make_limits
 from .errors import InputError, OutputError
 from .results import check_output
+from .run import PLANTS
 from .scenario import Scenario, as_scenario
 
 if TYPE_CHECKING:
@@ -92,6 +97,8 @@ class VideoResult:
     render_fps: float
     total_s: float
     switch_times: list[float] = field(default_factory=list)
+    #: what the validation changed on its own (e.g. bilateral -> unilateral on the arm)
+    notes: tuple[str, ...] = ()
 
 
 MODE_RGB = {0: (31, 119, 180), 1: (214, 39, 40)}  #: tab:blue / tab:red (plots.MODE_COLOURS)
@@ -118,13 +125,29 @@ class Overlay:
     surface at x1 = 0) and the plate-colour key (colour = measured force) into RGB frames."""
 
     def __init__(self, sc: Scenario, width: int, height: int, duration: float) -> None:
+        from matplotlib.colors import to_rgb
+
+        from .plots import force_thresholds, mode_colours
+
         c = sc.controller
         self.w, self.h, self.duration = width, height, duration
         self.fd = sc.fd
         g = c.gamma if c.gamma is not None else 0.0
         self.g1 = float(c.gamma1 if c.gamma1 is not None else g)
         self.g2 = float(c.gamma2 if c.gamma2 is not None else g)
-        self.fmax = 1.4 * max(self.fd, self.g2, 1e-9)
+        names = sc.affine.modes if sc.affine is not None else ("position", "force")
+        #: the badge's colour per mode, by name (the figures' colours)
+        self.mode_rgbs = [tuple(round(255 * v) for v in to_rgb(col)) for col in mode_colours(names)]
+        #: the chart's dashed lines (level [N], RGB, label at the right, label on the line):
+        #: fd, then the law's force thresholds
+        self.lines: list[tuple[float, tuple[int, int, int], str, str]] = [
+            (self.fd, (60, 200, 60), "fd", "")]
+        if sc.affine is not None:
+            self.lines += [(lv, self.mode_rgbs[tq], "", lab)
+                           for lv, tq, lab in force_thresholds(sc.affine)]
+        elif c.law != "discontinuous":  # it switches on x1: no force threshold
+            self.lines += [(self.g2, (230, 230, 230), "γ2", ""), (self.g1, (150, 150, 150), "γ1", "")]
+        self.fmax = 1.4 * max(max(lv for lv, *_ in self.lines), 1e-9)
         self.fs = max(9, height // 28)
         self.font = _font(self.fs)
         self.small = _font(max(8, int(self.fs * 0.72)))
@@ -141,6 +164,12 @@ class Overlay:
         self.plate_id = -1
         self._static: tuple[Any, tuple[int, int, int, int], tuple[str, float]] | None = None
         self._px0, self._px1 = 0, 1
+
+    def mode_rgb(self, q: int) -> tuple[int, int, int]:
+        """The badge's colour of mode ``q`` (by its name; MODE_RGB's by index past the names)."""
+        if 0 <= q < len(self.mode_rgbs):
+            return self.mode_rgbs[q]  # type: ignore[return-value]
+        return MODE_RGB.get(q, (40, 140, 60))
 
     def mode_text(self, q: int) -> str:
         """The badge's word for mode ``q``."""
@@ -198,7 +227,7 @@ class Overlay:
         im.paste(layer, box[:2], layer)
         dr = ImageDraw.Draw(im)
         x0, y0, x1_, y1 = self.badge_box()
-        dr.rectangle((x0, y0, x1_, y1), fill=MODE_RGB.get(int(q), (40, 140, 60)))
+        dr.rectangle((x0, y0, x1_, y1), fill=self.mode_rgb(int(q)))
         dr.text((x0 + int(0.9 * self.fs), (y0 + y1) // 2), self.mode_text(int(q)), font=self.font,
                 fill=(255, 255, 255), anchor="lm")
         dr.text((self.w - x0, y0), f"t = {t:6.3f} s", font=self.font, fill=(255, 255, 255),
@@ -272,12 +301,32 @@ class Overlay:
             dr.line((xx, bottom, xx, bottom + 3), fill=grey)
             dr.text((xx, bottom + 3), f"{tt:g}{' s' if tt == ts[-1] else ''}", font=self.small,
                     fill=grey, anchor="ma")
-        for f, col, name in ((self.fd, (60, 200, 60), "fd"), (self.g2, (230, 230, 230), "γ2"),
-                             (self.g1, (150, 150, 150), "γ1")):
+        placed: list[tuple[float, float, float]] = []  # guard labels: (row, left, right) [px]
+        for f, col, name, on_line in self.lines:
             yy = self._y(f)
             for xa in range(px0, px1, 8):  # dashed
                 dr.line((xa, yy, min(xa + 4, px1), yy), fill=col, width=1)
-            dr.text((px1 + 3, yy), name, font=self.small, fill=col, anchor="lm")
+            if name:
+                dr.text((px1 + 3, yy), name, font=self.small, fill=col, anchor="lm")
+            if on_line:  # an affine guard: "from→to: fc ≥ c N" just above its line
+                self._guard_label(dr, on_line, yy, col, placed)
+
+    def _guard_label(self, dr: Any, text: str, yy: float, col: tuple[int, int, int],
+                     placed: list[tuple[float, float, float]]) -> None:
+        """A guard's label above its line at the chart's left end, else its right end, else
+        its short form ("→target" of "from→target: ...") at either end: the first place
+        that overlaps no label drawn before; none if every place does."""
+        px0, _, px1, _ = self.plot_box()
+        short = "→" + text.split("→", 1)[-1].split(":", 1)[0]
+        for label in (text, short):
+            w = float(dr.textlength(label, font=self.small))
+            for left in (px0 + 3.0, px1 - 3.0 - w):
+                if left < px0 or any(abs(yy - y) <= 0.8 * self.fs and left < b and left + w > a
+                                     for y, a, b in placed):
+                    continue  # wider than the chart, or over a label
+                placed.append((yy, left, left + w))
+                dr.text((left, yy - 1), label, font=self.small, fill=col, anchor="ld")
+                return
 
     def _gauge(self, dr: Any) -> None:
         """Frame, surface line and scale of the normal-distance gauge (x1 magnified)."""
@@ -425,15 +474,23 @@ def export(scenario: str | Path | Scenario, out: str | Path, opts: VideoOptions 
            progress: bool = False, *, limits: Limits | None = None,
            max_frames: float | None = None, max_rows: float | None = None,
            max_steps: float | None = None,
-           announce: Callable[[Estimate], None] | None = None) -> VideoResult:
+           announce: Callable[[Estimate], None] | None = None,
+           plant: str | None = None) -> VideoResult:
     """Run ``scenario`` (a ``Scenario`` or a TOML path) and write its film to ``out`` (.mp4);
-    see the module docstring. ``progress``: a frame bar on stderr. Before any work the film's
-    cost (:func:`estimate`: frames, the run's rows and physics steps) is refused above
-    ``limits`` (``max_frames=`` ... raise one; exit 2) and ``out`` checked writable; then
-    ``announce(estimate)`` is called if given."""
+    see the module docstring. ``plant``: "reduced" | "arm" (default the scenario's
+    ``plant.kind``; as ``run(plant=)``: a reduced scenario filmed on the arm gets the default
+    ``[arm]`` section and unilateral contact, said in ``VideoResult.notes``; an arm scenario
+    with "reduced" is filmed in the 1-D view). ``progress``: a frame bar on stderr. Before
+    any work the film's cost (:func:`estimate`: frames, the run's rows and physics steps) is
+    refused above ``limits`` (``max_frames=`` ... raise one; exit 2) and ``out`` checked
+    writable; then ``announce(estimate)`` is called if given."""
     t_start = time.perf_counter()
     opts = opts or VideoOptions()
     sc = as_scenario(scenario)
+    if plant is not None and plant not in PLANTS:
+        raise InputError("plant", f"must be one of {', '.join(PLANTS)}, got {plant!r}")
+    if plant is not None and plant != sc.plant.kind:
+        sc = sc.with_values(plant={"kind": plant})  # re-validated (the arm: unilateral)
     lim = make_limits(limits, max_frames=max_frames, max_rows=max_rows, max_steps=max_steps)
     path = _out_path(out)  # a bad path first (one line, exit 2)
     est = estimate(sc, opts)
@@ -502,7 +559,7 @@ def export(scenario: str | Path | Scenario, out: str | Path, opts: VideoOptions 
                 raise OutputError(str(path), f"encoding failed: {sink.error}")
     return VideoResult(path, sink.count, opts.width, opts.height, opts.fps, duration, res.plant,
                        sink.count / max(sink.busy, 1e-9), time.perf_counter() - t_start,
-                       [jp.t for jp in res.solution.jumps])
+                       [jp.t for jp in res.solution.jumps], tuple(res.scenario.notes))
 
 
 def bare_fps(model: mujoco.MjModel, data: mujoco.MjData, cam: mujoco.MjvCamera, opts: VideoOptions,

@@ -7,6 +7,7 @@ import signal
 import sys
 from typing import Any
 
+from ..run import PLANTS
 from ..video import PRESET_NAMES, VideoOptions
 from .args import announce, integer, limit_flags, limit_options, limits_of, number, scenario_arg, verb
 from .progress import add_options, enabled
@@ -15,7 +16,7 @@ NAME = "video"
 SUMMARY = "film a scenario (MP4, H.264, offscreen MuJoCo)"
 EXAMPLE = "hyforce video scenarios/arm_nominal.toml --out arm.mp4 --preset pretty"
 LIMITS = ("--max-frames", "--max-rows", "--max-steps")
-FLAGS = {"video.preset": "--preset", "video.width": "--width", "video.height": "--height",
+FLAGS = {"plant": "--plant", "video.preset": "--preset", "video.width": "--width", "video.height": "--height",
          "video.fps": "--fps", "video.duration": "--duration", "video.out": "--out"} | \
     limit_flags(*LIMITS)
 _D = VideoOptions()
@@ -25,6 +26,9 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     p = verb(sub, NAME, SUMMARY, EXAMPLE)
     scenario_arg(p)
     p.add_argument("--out", required=True, help="output FILE.mp4 (written atomically)")
+    p.add_argument("--plant", choices=PLANTS, default=None,
+                   help="override plant.kind (default: the scenario's; arm: a reduced "
+                        "scenario filmed on the arm, as run --plant arm runs it)")
     p.add_argument("--preset", default=_D.preset,
                    help=f"{' | '.join(PRESET_NAMES)}: fast has no shadows, reflections or skybox")
     p.add_argument("--width", type=integer("width"), default=_D.width, help="frame width [px]")
@@ -45,7 +49,9 @@ def cmd(a: argparse.Namespace) -> int:
     if signal.getsignal(signal.SIGTERM) is signal.SIG_DFL:  # killed: clean up the temporary file
         signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))
     r = export(a.scenario, a.out, opts, progress=enabled(a), limits=limits_of(a),
-               announce=announce)
+               announce=announce, plant=a.plant)
+    for note in r.notes:
+        print(f"hyforce: note: {note}", file=sys.stderr)
     print(f"{r.path}: {r.frames} frames {r.width}x{r.height} at {r.fps:g} fps ({r.duration:g} s, "
           f"{r.plant} plant); render {r.render_fps:.1f} frames/s, total {r.total_s:.1f} s")
     return 0
