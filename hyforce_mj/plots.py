@@ -138,7 +138,7 @@ def affine_equilibria(law: AffineController, ke: float, be: float,
             x1 = -u.u0 / k0
             if (x1 >= 0.0) != in_contact or not math.isfinite(x1):
                 continue
-            fc = f1 * x1
+            fc = f1 * x1 if in_contact else 0.0
             if any(g.active(Measurement(x1, 0.0, fc)) for g in law.guards(q)):
                 continue  # in the mode's jump set: not a rest point of the law
             out.append(Equilibrium(q, name, x1, in_contact, fc, -k0 > 0.0 and -k1 > 0.0))
@@ -183,7 +183,8 @@ def _guard_points(g: AffineGuard, ke: float, be: float, unilateral: bool,
         return {0: x < 0, 1: (x >= 0) & ((f >= 0) | (not unilateral)),
                 2: (x >= 0) & (f < 0) & unilateral}[c]
 
-    xs_all, ys_all = [], []
+    xs_all: list[Any] = []
+    ys_all: list[Any] = []
     for c, (f1, f2) in enumerate(((0.0, 0.0), (ke, be), (0.0, 0.0))):
         c1, c2 = g.w1 + g.w3 * f1, g.w2 + g.w3 * f2
         if c2 != 0.0:
@@ -357,10 +358,21 @@ def phase_portrait(runs: list[tuple[np.ndarray, str]], des: dict[str, Any] | Non
                    path: str | Path, title: str = "", impact: tuple[float, float] | None = None,
                    dashed_first: bool = False, modes: Sequence[str] | None = None,
                    law: AffineController | None = None, contact: str = "bilateral") -> Path:
-    """Phase portrait of one or more trajectories (data arrays with labels) -> PNG.
-    ``modes``: the law's mode names (legend and colours of a single trajectory's arcs);
-    ``law``: an affine law, drawn by :func:`draw_affine` (its guards and its own equilibria,
-    on the surface ``des["ke"], des["be"]`` with ``contact``) instead of ``draw_design``."""
+    """Phase portrait of one or more trajectories (data arrays with labels) -> PNG
+    (:func:`phase_figure`, saved to ``path``)."""
+    fig = phase_figure(runs, des, title, impact, dashed_first, modes, law, contact)
+    fig.savefig(path)
+    return Path(path)
+
+
+def phase_figure(runs: list[tuple[np.ndarray, str]], des: dict[str, Any] | None,
+                 title: str = "", impact: tuple[float, float] | None = None,
+                 dashed_first: bool = False, modes: Sequence[str] | None = None,
+                 law: AffineController | None = None, contact: str = "bilateral") -> Figure:
+    """The phase portrait's figure. ``modes``: the law's mode names (legend and colours of a
+    single trajectory's arcs); ``law``: an affine law, drawn by :func:`draw_affine` (its
+    guards and its own equilibria, on the surface ``des["ke"], des["be"]`` with
+    ``contact``) instead of ``draw_design``."""
     fig = Figure(figsize=(7.5, 5.5), dpi=130)
     ax = fig.subplots()
     allx = np.concatenate([_col(d, "x1") for d, _ in runs])
@@ -402,8 +414,7 @@ def phase_portrait(runs: list[tuple[np.ndarray, str]], des: dict[str, Any] | Non
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7, loc="best")
     fig.tight_layout()
-    fig.savefig(path)
-    return Path(path)
+    return fig
 
 
 def time_series(data: np.ndarray, des: dict[str, Any] | None, path: str | Path,

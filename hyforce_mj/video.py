@@ -137,7 +137,9 @@ class Overlay:
         self.g2 = float(c.gamma2 if c.gamma2 is not None else g)
         names = sc.affine.modes if sc.affine is not None else ("position", "force")
         #: the badge's colour per mode, by name (the figures' colours)
-        self.mode_rgbs = [tuple(round(255 * v) for v in to_rgb(col)) for col in mode_colours(names)]
+        self.mode_rgbs: list[tuple[int, int, int]] = [
+            (round(255 * r), round(255 * g_), round(255 * b))
+            for r, g_, b in (to_rgb(col) for col in mode_colours(names))]
         #: the chart's dashed lines (level [N], RGB, label at the right, label on the line):
         #: fd, then the law's force thresholds
         self.lines: list[tuple[float, tuple[int, int, int], str, str]] = [
@@ -168,7 +170,7 @@ class Overlay:
     def mode_rgb(self, q: int) -> tuple[int, int, int]:
         """The badge's colour of mode ``q`` (by its name; MODE_RGB's by index past the names)."""
         if 0 <= q < len(self.mode_rgbs):
-            return self.mode_rgbs[q]  # type: ignore[return-value]
+            return self.mode_rgbs[q]
         return MODE_RGB.get(q, (40, 140, 60))
 
     def mode_text(self, q: int) -> str:

@@ -3,6 +3,7 @@ and examples/custom_controller.py run as a user runs it."""
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 from pathlib import Path
@@ -57,3 +58,32 @@ def test_example_runs_on_both_plants(tmp_path: Path) -> None:
             assert abs(float(v[f"{plant}.{law}.final_fc_N"]) - 5.0) < 0.5
             assert float(v[f"{plant}.{law}.rms_fc_error_N"]) < 0.3
         assert v[f"{plant}.filtered.law"] == "filtered_hybrid"
+
+
+def test_affine_run_folder_draws_the_law_from_summary_json(tmp_path: Path, monkeypatch) -> None:
+    """phase.png of an affine run (write_run, and hyforce plot from the saved folder) is drawn
+    from summary.json's resolved law: its mode names, the law rebuilt with the same guards,
+    the run's contact (the arm's unilateral); the built-in laws get neither."""
+    from hyforce_mj import output, plots
+
+    calls: list[dict] = []
+    real = plots.phase_portrait
+
+    def spy(*a, **kw):
+        calls.append(kw)
+        return real(*a, **kw)
+
+    monkeypatch.setattr(plots, "phase_portrait", spy)
+    sc = hy.load("law_guarded").with_values(run={"duration": 2.0})
+    hy.write_run(hy.run(sc), tmp_path / "g")
+    assert (tmp_path / "g" / "phase.png").stat().st_size > 10_000
+    assert output.plot_run(tmp_path / "g")[0].name == "phase.png"
+    for kw in calls:
+        assert kw["modes"] == ["approach", "hold"] and kw["contact"] == "bilateral"
+        assert kw["law"].to_tables() == sc.affine.to_tables()
+    summary = json.loads((tmp_path / "g" / "summary.json").read_text())
+    summary["plant"] = "arm"
+    output._figures(tmp_path / "g", np.zeros((0, 8)), summary)
+    assert calls[-1]["contact"] == "unilateral"
+    hy.write_run(hy.run(hy.load("paper_nominal").with_values(run={"duration": 1.0})), tmp_path / "n")
+    assert calls[-1]["law"] is None and calls[-1]["modes"] is None

@@ -179,3 +179,152 @@ def test_runs_of_other_designs_draw_no_design(sc, tmp_path: Path) -> None:
     assert figures.same_design(a, dict(a))
     assert not figures.same_design(a, design_view(figures.redesign(sc, 25.0)))
     assert figures._plural(1, "switch") == "1 switch" and figures._plural(3, "switch") == "3 switches"
+
+
+# --- affine laws (issue 25 item 7): their own mode names, colours, guards and equilibria ----
+
+SOFTLAND = {  # approach (a velocity loop with a weak spring), land (press at 0.2 mm/s), force
+    "plant": {"kind": "reduced", "mass": 1.0, "contact": "bilateral"},
+    "environment": {"ke": 10.0, "be": 0.3},
+    "controller": {"law": "affine", "fd": 5.0, "mode": [
+        {"name": "approach", "u": {"x1": -2.0, "x2": -20.0, "const": 2.0}},
+        {"name": "land", "u": {"x2": -10.0, "fc": 1.0, "const": 2.0}},
+        {"name": "force", "u": {"x2": -5.0, "fc": -1.0, "const": 10.0}},
+        {"name": "retract", "u": {"x1": -4.0, "x2": -4.0, "const": -8.0}}],
+        "guard": [
+        {"from": "approach", "to": "land", "when": {"fc": 1.0, "const": -0.5}},
+        {"from": "land", "to": "force", "when": {"fc": 1.0, "const": -4.0}},
+        {"from": "force", "to": "retract", "when": {"fc": -1.0, "const": 0.1}}]},
+    "initial": {"x1": -1.0, "x2": 0.0, "q": "approach"},
+    "run": {"duration": 30.0},
+}
+
+
+def _softland(**initial: object) -> hy.Scenario:
+    from hyforce_mj.scenario import from_dict
+
+    doc = {**SOFTLAND, "initial": {**SOFTLAND["initial"], **initial}}
+    return from_dict(doc, name="softland")
+
+
+def test_affine_equilibria_closed_form() -> None:
+    """Each mode's rest points by hand (u = a x1 + b x2 + c fc + d at x2 = 0; free flight
+    fc = 0, contact fc = ke x1): approach's contact point 2/12 mm is in its jump set
+    (fc = 1.67 N >= 0.5 N), land has none (no restoring term, d = 2 N), force rests at
+    10/20 = 0.5 mm (fc = 5 N), retract at -8/4 = -2 mm in free flight; a push mode
+    u = 20 x1 + 1 at -1/20 mm, unstable; u = fc - 20 x2 rests anywhere. Each point is a zero
+    of the closed loop's u - fc, and the unilateral contact gives the same list."""
+    from hyforce_mj.affine import Affine, AffineController, Measurement
+    from hyforce_mj.plots import affine_equilibria
+
+    sc = _softland()
+    law = sc.affine
+    assert law is not None
+    eq = affine_equilibria(law, 10.0, 0.3)
+    got = [(e.name, e.x1, e.contact, e.stable) for e in eq]
+    assert got == [("force", pytest.approx(0.5, abs=1e-15), True, True),
+                   ("retract", pytest.approx(-2.0, abs=1e-15), False, True)]
+    assert eq[0].fc == pytest.approx(5.0, abs=1e-14) and eq[1].fc == 0.0
+    for e in eq:  # the closed loop is at rest there: u(x1, 0, fc) - fc = 0
+        fc = 10.0 * e.x1 if e.contact else 0.0
+        assert abs(law.output(e.mode, Measurement(e.x1, 0.0, fc)) - fc) < 1e-12
+    assert affine_equilibria(law, 10.0, 0.3, "unilateral") == eq
+    more = AffineController(("push", "hold"), (Affine(20.0, 0.0, 0.0, 1.0), Affine(0.0, -20.0, 1.0, 0.0)),
+                            ((), ()))
+    got = [(e.name, e.x1, e.contact, e.stable) for e in affine_equilibria(more, 10.0, 0.3)]
+    assert got == [("push", pytest.approx(-0.05, abs=1e-15), False, False),
+                   ("hold", None, False, None), ("hold", None, True, None)]
+
+
+def test_affine_runs_settle_at_the_drawn_equilibria() -> None:
+    """A long exact run settles at the equilibrium of the mode it ends in: approach -> land ->
+    force from x1 = -1 mm ends at rest at 0.5 mm (5 N); started in retract at -1 mm it ends at
+    -2 mm in free flight."""
+    from hyforce_mj.plots import affine_equilibria
+
+    sc = _softland()
+    law = sc.affine
+    assert law is not None
+    eq = {e.name: e for e in affine_equilibria(law, 10.0, 0.3)}
+    for start, mode in (("approach", "force"), ("retract", "retract")):
+        res = hy.run(_softland(q=start))
+        assert res.modes[int(res.data[-1, 6])] == mode
+        assert abs(res.data[-1, 2] - eq[mode].x1) < 1e-6 and abs(res.data[-1, 3]) < 1e-6
+    assert res.summary.switches == 0
+
+
+def test_affine_phase_portrait_draws_its_own_modes_and_equilibria() -> None:
+    """The legend names the law's modes (not "position (q=0)", "force (q=1)"), its guards, and
+    only the equilibria it has (force at (0.5, 0), retract off the canvas but within one span:
+    on it), not the built-in laws' (fd/ke, 0) and (xP, 0); arcs coloured by mode name."""
+    from matplotlib.colors import to_rgba
+
+    from hyforce_mj.plots import phase_figure
+    from hyforce_mj.summary import design_view
+
+    sc = _softland().with_values(run={"duration": 12.0})
+    res = hy.run(sc)
+    fig = phase_figure([(res.data, "softland")], design_view(sc), modes=list(res.modes),
+                       law=sc.affine)
+    ax = fig.axes[0]
+    handles, labels = ax.get_legend_handles_labels()
+    assert "approach (q=0)" in labels and "land (q=1)" in labels and "force (q=2)" in labels
+    assert "approach→land: fc ≥ 0.5 N" in labels and "force→retract: fc ≤ 0.1 N" in labels
+    eq = [lab for lab in labels if "equilibrium" in lab]
+    assert eq == ["force equilibrium in contact: x1 = 0.5 mm, fc = 5 N",
+                  "retract equilibrium in free flight: x1 = -2 mm"]
+    marker = handles[labels.index(eq[0])]
+    assert marker.get_xdata()[0] == pytest.approx(0.5) and marker.get_ydata()[0] == 0.0
+    assert not any("position" in lab or "f_d/k_e" in lab for lab in labels)
+    assert ax.get_xlim()[0] < -2.0  # the free-flight equilibrium is on the canvas
+    arcs = {lab: h for h, lab in zip(handles, labels, strict=True) if "(q=" in lab}
+    assert to_rgba(arcs["approach (q=0)"].get_color()) == to_rgba("tab:blue")
+    assert to_rgba(arcs["force (q=2)"].get_color()) == to_rgba("tab:red")
+
+
+def test_built_in_portrait_keeps_its_drawing(sc) -> None:
+    """The built-in laws keep their drawing: modes by index, (xP, 0) and (fd/ke, 0)."""
+    from hyforce_mj.plots import phase_figure
+    from hyforce_mj.summary import design_view
+
+    res = hy.run(sc.with_values(run={"duration": 3.0}))
+    ax = phase_figure([(res.data, "n")], design_view(sc)).axes[0]
+    labels = ax.get_legend_handles_labels()[1]
+    for lab in ("position (q=0)", "force (q=1)", "position equilibrium in contact",
+                r"force equilibrium $(f_d/k_e, 0)$"):
+        assert lab in labels
+
+
+def test_mode_colours_by_name() -> None:
+    """The same name has the same colour in every law; approach and position blue, force red
+    (the built-in laws' colours by index); two modes of one law never share one."""
+    from hyforce_mj.plots import MODE_COLOURS, mode_colours
+
+    assert mode_colours(["position", "force"]) == [MODE_COLOURS[0], MODE_COLOURS[1]]
+    a = mode_colours(["approach", "land", "force"])
+    b = mode_colours(["land", "position", "press", "force", "Force2"])
+    assert a[0] == b[1] == "tab:blue" and a[2] == b[3] == "tab:red" and a[1] == b[0]
+    many = mode_colours(["position", "approach", "force", "a", "b", "c", "d", "e"])
+    assert len(set(many)) == len(many)
+
+
+def test_run_stopped_before_the_surface_no_layout_warning_one_line(tmp_path: Path, capsys) -> None:
+    """Issue 25 item 8: a chatter_dwell stop in free flight (sigma = 2 N fires the affine
+    law's 0.5 N guard at once) drew the surface label far off the axes ("Tight layout not
+    applied") and printed "run failed: run failed (zeno)"."""
+    import warnings
+
+    import tomli_w
+
+    doc = {**SOFTLAND, "noise": {"force_std": 2.0, "sample_time": 1e-3, "seed": 1},
+           "run": {"duration": 10.0, "chatter_dwell": 5e-3}}
+    p = tmp_path / "softchat.toml"
+    p.write_text(tomli_w.dumps(doc))
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        rc = main(["run", str(p), "--out", str(tmp_path / "o")])
+    assert rc == 3
+    assert not [w for w in caught if "Tight layout" in str(w.message)]
+    assert capsys.readouterr().err == (
+        "hyforce: run failed (zeno): mode chatters: jumps 0.001 s apart (< chatter_dwell = "
+        "0.005 s) at t = 0.15 s (step 150)\n")

@@ -171,3 +171,70 @@ def test_overlay_scales_gauge_and_key() -> None:
     gx0, _, gx1, _ = ov.gauge_box()
     row = int(round(ov.gauge_y(-0.5)))
     assert tuple(frame[row, (gx0 + gx1) // 2]) == (255, 210, 60)  # the marker at x1 = -0.5
+
+
+LAW_GUARDED = ROOT / "scenarios" / "law_guarded.toml"  # reduced kind: approach, hold (fc >= 5 N)
+
+
+def _softland_overlay() -> Overlay:
+    from test_figures import _softland
+
+    return Overlay(_softland(), 640, 480, 10.0)
+
+
+def test_overlay_draws_the_laws_own_thresholds() -> None:
+    """Issue 25 item 7: an affine law's chart has fd and each guard's force level (in the
+    colour of the mode it jumps to), no gamma label at 0 N; the discontinuous law (it
+    switches on x1) has fd only; the hybrid law fd, gamma2, gamma1 as before."""
+    ov = _softland_overlay()
+    blue, red = MODE_RGB[0], MODE_RGB[1]
+    land = ov.mode_rgb(1)
+    assert [(lv, col, name) for lv, col, name, _ in ov.lines] == [
+        (5.0, (60, 200, 60), "fd"), (0.5, land, ""), (4.0, red, ""), (0.1, ov.mode_rgb(3), "")]
+    assert [lab for *_, lab in ov.lines[1:]] == [
+        "approach→land: fc ≥ 0.5 N", "land→force: fc ≥ 4 N", "force→retract: fc ≤ 0.1 N"]
+    assert ov.fmax == pytest.approx(1.4 * 5.0)
+    frame = ov.draw(np.zeros((480, 640, 3), np.uint8), 1.0, 0, 0.0)
+    px0, _, px1, _ = ov.plot_box()
+    row = frame[int(round(ov._y(4.0))), px0:px1].astype(int)
+    assert (np.abs(row - np.array(red)).max(axis=1) < 3).sum() > 0.3 * (px1 - px0)  # dashed
+    x0, y0, x1, y1 = ov.badge_probe()
+    assert tuple(frame[(y0 + y1) // 2, (x0 + x1) // 2]) == blue  # approach: blue, by name
+    disc = Overlay(hy.load(ROOT / "scenarios" / "discontinuous_bounce.toml"), 640, 480, 2.0)
+    assert [name for _, _, name, _ in disc.lines] == ["fd"]
+    nom = Overlay(hy.load(NOMINAL), 640, 480, 2.0)
+    c = hy.load(NOMINAL).controller
+    assert [(lv, name) for lv, _, name, _ in nom.lines] == [(5.0, "fd"), (c.gamma2, "γ2"),
+                                                            (c.gamma1, "γ1")]
+    assert nom.mode_rgbs == [blue, red]
+
+
+def test_mode_colours_by_name_across_laws() -> None:
+    """The same mode name has the same badge colour in every law ("force" red in the paper's
+    law and in a three-mode one; "approach" blue like "position")."""
+    ov, guarded = _softland_overlay(), Overlay(hy.load(LAW_GUARDED), 64, 48, 1.0)
+    assert ov.mode_rgb(0) == guarded.mode_rgb(0) == MODE_RGB[0]  # approach
+    assert ov.mode_rgb(2) == MODE_RGB[1]  # force
+    assert guarded.mode_rgb(1) not in (MODE_RGB[0], MODE_RGB[1])  # hold: neither
+    assert guarded.mode_text(1) == "HOLD"
+
+
+def test_plant_option(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """--plant arm films a reduced-kind scenario on the arm (the default [arm], unilateral
+    contact, said in a note); plant="reduced" films an arm scenario in the 1-D view; a bad
+    plant is refused naming the field."""
+    assert main(["video", str(LAW_GUARDED), "--plant", "arm", "--out", str(tmp_path / "a.mp4"),
+                 "--width", "64", "--height", "48", "--fps", "10", "--duration", "0.3",
+                 "--no-progress"]) == 0
+    out, err = capsys.readouterr()
+    assert "(0.3 s, arm plant)" in out and "3 frames 64x48" in out
+    assert ("hyforce: note: plant.contact: 'bilateral' runs as 'unilateral' on the arm "
+            "(MuJoCo's contact cannot pull)\n") in err
+    assert "physics steps" in err and ", 0 physics steps" not in err  # the arm's estimate
+    assert len([f for f in iio.get_reader(tmp_path / "a.mp4")]) == 3  # noqa: C416
+    r = export(ROOT / "scenarios" / "arm_nominal.toml", tmp_path / "r.mp4",
+               VideoOptions("fast", 64, 48, 10.0, 0.2), plant="reduced")
+    assert r.plant == "reduced" and r.frames == 2
+    with pytest.raises(hy.InputError) as e:
+        export(NOMINAL, tmp_path / "x.mp4", plant="robot")
+    assert e.value.field == "plant"
