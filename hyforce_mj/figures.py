@@ -254,19 +254,28 @@ def sweep_plot(table: str | Path, path: str | Path) -> Path:
 def from_runs(folders: list[str | Path], path: str | Path, title: str = "") -> Path:
     """One phase portrait of saved run folders (summary.json + trajectory.csv); the first
     folder's design is drawn, one trajectory per folder (labelled by its folder name)."""
-    runs, designs = [], []
+    from .output import _affine_law, _contact
+
+    runs, designs, laws = [], [], []
     for f in map(Path, folders):
         sj, tc = f / "summary.json", f / "trajectory.csv"
         if not (sj.is_file() and tc.is_file()):
             raise InputError("figures.runs", f"{f} is not a result folder (summary.json, "
                                              "trajectory.csv)")
-        designs.append(json.loads(sj.read_text()).get("design"))
+        summary = json.loads(sj.read_text())
+        designs.append(summary.get("design"))
+        law = _affine_law(summary)  # an affine law: drawn as itself (its guards, equilibria)
+        laws.append((law.to_tables() if law is not None else None, law, _contact(summary)))
         runs.append((read_trajectory(tc), f.name))
     des = designs[0] if designs and all(same_design(designs[0], d) for d in designs) else None
+    if des is not None and any(a[0] != laws[0][0] for a in laws):
+        des = None  # affine laws of other modes or guards: nothing in common to draw
     title = title or "saved runs"
     if des is None and len(designs) > 1:
         title += " (different designs: no level sets or switching lines drawn)"
-    return phase_portrait(runs, des, path, title)
+    _, law, contact = laws[0] if laws else (None, None, "bilateral")
+    return phase_portrait(runs, des, path, title, law=law if des is not None else None,
+                          contact=contact)
 
 
 def same_design(a: dict[str, Any] | None, b: dict[str, Any] | None) -> bool:

@@ -94,9 +94,7 @@ def _figures(folder: Path, data: np.ndarray, summary: dict[str, Any]) -> list[Pa
     iv, it = summary.get("impact_velocity"), summary.get("impact_time")
     impact = (0.0, float(iv)) if iv is not None and it is not None else None
     modes, law = _mode_names(summary), _affine_law(summary)
-    contact = summary.get("scenario_resolved", {}).get("plant", {}).get("contact", "bilateral")
-    if summary.get("plant") == "arm":
-        contact = "unilateral"  # MuJoCo's contact cannot pull
+    contact = _contact(summary)
     return [
         phase_portrait([(data, summary["scenario"])], des, folder / "phase.png", title, impact,
                        modes=modes, law=law, contact=contact),
@@ -119,6 +117,14 @@ def _affine_law(summary: dict[str, Any]) -> Any:
     if c.get("law") != "affine" or not isinstance(c.get("mode"), list):
         return None
     return parse(c["mode"], c.get("guard"))
+
+
+def _contact(summary: dict[str, Any]) -> str:
+    """The contact law the run met: the resolved scenario's, "unilateral" on the arm
+    (MuJoCo's contact cannot pull)."""
+    if summary.get("plant") == "arm":
+        return "unilateral"
+    return str(summary.get("scenario_resolved", {}).get("plant", {}).get("contact", "bilateral"))
 
 
 def plot_run(folder: str | Path) -> list[Path]:

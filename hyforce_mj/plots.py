@@ -9,6 +9,11 @@ loop's Lyapunov function (light blue, :func:`position_lyapunov`), the lines fc =
 fc = gamma2 (``ke*x1 + be*x2 = gamma``), the surface x1 = 0, the equilibria (x1F, 0) and
 (xP, 0), the impact point, and the trajectory with arcs coloured by mode q. The discontinuous
 law (Sec. III) switches on x1, not on the force: neither the gamma lines nor V_F are drawn.
+
+An affine law (``law = "affine"``) is drawn as itself (:func:`draw_affine`): its mode names
+and colours (by name, :func:`mode_colours`, shared with the film), each guard's switching
+line, and each mode's own equilibria (:func:`affine_equilibria`, closed form), only where
+that mode's flow applies; none of the built-in laws' sets.
 """
 
 from __future__ import annotations

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import json
 from pathlib import Path
 
 import numpy as np
@@ -328,3 +329,26 @@ def test_run_stopped_before_the_surface_no_layout_warning_one_line(tmp_path: Pat
     assert capsys.readouterr().err == (
         "hyforce: run failed (zeno): mode chatters: jumps 0.001 s apart (< chatter_dwell = "
         "0.005 s) at t = 0.15 s (step 150)\n")
+
+
+def test_runs_figure_of_affine_folders(tmp_path: Path, monkeypatch) -> None:
+    """runs.png (figures.from_runs) draws an affine law as itself when every folder ran it,
+    nothing of a design when the folders ran different affine laws."""
+    from hyforce_mj import plots
+
+    calls: list[dict] = []
+    real = plots.phase_portrait
+    monkeypatch.setattr(figures, "phase_portrait", lambda *a, **kw: calls.append(kw) or real(*a, **kw))
+    short = {"run": {"duration": 3.0}}
+    hy.write_run(hy.run(_softland().with_values(**short)), tmp_path / "a")
+    hy.write_run(hy.run(_softland(x1=-0.5).with_values(**short)), tmp_path / "b")
+    modes = [dict(m) for m in SOFTLAND["controller"]["mode"]]
+    modes[1] = {"name": "land", "u": {"x2": -10.0, "fc": 1.0, "const": 3.0}}  # same design view
+    other = _softland().with_values(controller={"mode": modes}, **short)
+    hy.write_run(hy.run(other), tmp_path / "c")
+    figures.from_runs([tmp_path / "a", tmp_path / "b"], tmp_path / "ab.png")
+    assert calls[-1]["law"].modes == ("approach", "land", "force", "retract")
+    figures.from_runs([tmp_path / "a", tmp_path / "c"], tmp_path / "ac.png")
+    assert calls[-1]["law"] is None and calls[-1]["contact"] == "bilateral"
+    assert figures.same_design(*(json.loads((tmp_path / f / "summary.json").read_text())["design"]
+                                 for f in "ac"))  # only the laws tell them apart
