@@ -2,7 +2,9 @@
 
 Grid: ``x1 = (lo, hi, n)`` [mm] and ``x2 = (lo, hi, n)`` [mm/s] split each range into ``n``
 cells of equal width; a start ``(x1_0, x2_0)`` is a cell's centre (``x1_0 < 0``: free),
-``q = 0``. Each start runs the scenario's law (gains as designed or given) for
+``q = 0`` (an affine law: its own start mode, ``initial.q``). Each start runs the law (gains
+as designed or given; ``hyforce_mj.lawset``: built-in, shipped, the scenario's own affine
+law ``"affine"``, the default on an affine scenario, or a ``.toml`` law file) for
 ``duration`` s (default ``run.duration``) on the reduced model or the arm. Its ``status``
 is the first of these that applies (:data:`STATUS`; units mm, mm/s, N):
 
@@ -10,10 +12,13 @@ is the first of these that applies (:data:`STATUS`; units mm, mm/s, N):
 * ``zeno``: the simulator stopped the run as Zeno (more than 16 jumps at one instant; or two
   jumps closer than ``run.chatter_dwell`` when that is > 0);
 * ``bounce``: contact lost after the first contact (trajectory.BOUNCE_DEFINITION);
-* ``false_detection``: a switch to force mode (q 0 -> 1) while the true ``x1 < 0``;
+* ``false_detection``: a switch to force mode (q 0 -> 1) while the true ``x1 < 0`` (an
+  affine law: a jump out of its start mode);
 * ``clean``: none of these, and the run ended *certified* (``hyforce_mj.certificate``:
   q = 1 and ``V_F(z) < r_cert/2`` inside Lemma 5.1's sublevel set that lies in contact,
-  ``x1 > 0``, and above the force at which the law leaves force mode);
+  ``x1 > 0``, and above the force at which the law leaves force mode; an affine law: the
+  same in its force-loop mode, ``lawset.settling``; a law without one: the true force ends
+  in the band ``|fc - fd| <= 5 % fd``, and no early stop);
 * ``failed`` also: none of the above and not certified by the end (no contact yet, or not
   settled in force mode: e.g. stuck in position mode below the threshold).
 
@@ -56,6 +61,18 @@ from .budget import limits as make_limits
 from .control import LAWS
 from .errors import InputError
 from .executor import StudyResult, fingerprint, run_study
+from .lawset import (
+    Settling,
+    check_laws,
+    detection,
+    files_hash,
+    label,
+    notes,
+    own_default,
+    settling,
+    start_mode,
+    with_law,
+)
 from .run import PLANTS, run
 from .scenario import Scenario, as_scenario, from_dict
 from .table import Table
@@ -63,11 +80,13 @@ from .trajectory import BOUNCE_DEFINITION, Metrics, false_detections
 
 STATUS = {
     "clean": "no bounce, no false detection, ended certified (q = 1 and V_F < r_cert/2: "
-             "stays in force mode and in contact)",
+             "stays in force mode and in contact; an affine law: in its force-loop mode; a "
+             "law without one: the true force ends in the band |fc - fd| <= 5 % fd)",
     "bounce": BOUNCE_DEFINITION,
     "zeno": "the simulator stopped the run as Zeno (> 16 jumps at one instant, or two jumps "
             "closer than run.chatter_dwell)",
-    "false_detection": "a switch q 0 -> 1 while the true x1 < 0, and no bounce",
+    "false_detection": "a switch q 0 -> 1 (an affine law: a jump out of its start mode) while "
+                       "the true x1 < 0, and no bounce",
     "failed": "diverged, reached run.max_jumps, or not certified by the end of the run",
 }
 CSV_COLUMNS = ("law", "x1_0", "x2_0", "status", "termination", "impact_velocity",
@@ -117,10 +136,7 @@ class BasinParams:
         x1, x2 = _axis(self.x1, "basin.x1"), _axis(self.x2, "basin.x2")
         if x1[1] > 0:
             raise InputError("basin.x1", f"starts must be free (hi <= 0 mm), got hi = {x1[1]!r}")
-        laws = tuple(self.laws)
-        if not laws or any(v not in LAWS for v in laws) or len(set(laws)) != len(laws):
-            raise InputError("basin.laws", f"must be distinct laws of {', '.join(LAWS)}, "
-                                           f"got {laws!r}")
+        laws = check_laws(self.laws, "basin.laws")
         if self.plant is not None and self.plant not in PLANTS:
             raise InputError("basin.plant", f"must be one of {', '.join(PLANTS)}, "
                                             f"got {self.plant!r}")
@@ -161,9 +177,8 @@ class Task:
 def law_scenario(raw: dict[str, Any], law: str, params: BasinParams) -> Scenario:
     """The scenario with law ``law``, the map's plant (a reduced scenario on the arm gets the
     default ``[arm]`` section, as ``run`` gives it) and run length (gains re-resolved for the
-    law: the threshold law's gamma defaults to gamma2)."""
-    r = copy.deepcopy(raw)
-    r.setdefault("controller", {})["law"] = law
+    law: the threshold law's gamma defaults to gamma2; ``lawset.with_law``)."""
+    r = with_law(raw, law, field="basin.laws")
     if params.plant is not None:
         r.setdefault("plant", {})["kind"] = params.plant
     if params.duration is not None:
@@ -184,34 +199,36 @@ def cells(task: Task) -> list[list[Any]]:
     :data:`RECORD` values (a compact journal line: no repeated keys)."""
     p = task.params
     sc = law_scenario(task.raw, task.law, p)
-    cert = certificate.for_scenario(sc)
+    settle = settling(sc)
     ctrl = sc.build_controller()
     x1s, x2s, n1 = centres(p.x1), centres(p.x2), p.x1[2]
-    stop = cert.stop if (cert is not None and p.early_stop
-                          and _stop_allowed(sc, task.plant)) else None
+    stop = settle.stop if (settle.cert is not None and p.early_stop
+                           and _stop_allowed(sc, task.plant)) else None
     exact = task.plant == "reduced" and sc.noise.sample_time == 0
-    recs = (start(sc, ctrl, cert, float(x1s[k % n1]), float(x2s[k // n1]), task.plant, stop,
+    recs = (start(sc, ctrl, settle, float(x1s[k % n1]), float(x2s[k // n1]), task.plant, stop,
                   exact) for k in range(task.k0, task.k1))
     return [[r[k] for k in RECORD] for r in recs]
 
 
-def start(sc: Scenario, ctrl: Any, cert: certificate.Certificate | None, x1: float, x2: float,
+def start(sc: Scenario, ctrl: Any, settle: Settling, x1: float, x2: float,
           plant: str, stop: Any, exact: bool) -> dict[str, Any]:
-    """Run one start ``(x1, x2)``, q = 0, and classify it."""
+    """Run one start ``(x1, x2)``, q = 0 (an affine law: its start mode), and classify it."""
     dur = sc.run.duration
+    q0 = start_mode(sc)
     if exact:  # the initial state is not validated beyond being finite: skip re-validation;
         # no output grid (the closed-form flow between events is all the run needs)
-        s = replace(sc, initial=replace(sc.initial, x1=x1, x2=x2, q=0),
+        s = replace(sc, initial=replace(sc.initial, x1=x1, x2=x2, q=q0),
                     run=replace(sc.run, output_dt=dur))
         res = run(s, plant="reduced", controller=ctrl, stop=stop)
     else:
-        s = sc.with_values(initial={"x1": x1, "x2": x2, "q": 0})
+        s = sc.with_values(initial={"x1": x1, "x2": x2, "q": q0})
         res = run(s, plant=plant, stop=stop)
     m = res.metrics
-    false = false_detections(res.solution.jumps, res.t, res.x1)
-    cert_end = cert is not None and cert.holds(m.final_position, m.final_velocity,
-                                               m.final_mode if m.final_mode is not None else -1)
-    return {"x1_0": x1, "x2_0": x2, "status": classify(m, false, cert_end),
+    false = false_detections(res.solution.jumps, res.t, res.x1, *detection(sc))
+    q = m.final_mode if m.final_mode is not None else -1
+    cert_end = settle.certified(m.final_position, m.final_velocity, q)
+    done = settle.settled(m.final_position, m.final_velocity, q, m.final_force)
+    return {"x1_0": x1, "x2_0": x2, "status": classify(m, false, done),
             "termination": m.termination, "impact_velocity": m.impact_velocity,
             "impact_time": m.impact_time, "switches": m.switches, "bounces": m.bounces,
             "contacts": m.contacts, "false_detections": false,
@@ -221,7 +238,8 @@ def start(sc: Scenario, ctrl: Any, cert: certificate.Certificate | None, x1: flo
 
 
 def classify(m: Metrics, false: int, certified: bool) -> str:
-    """The status word of one run (module docstring, in that order)."""
+    """The status word of one run (module docstring, in that order); ``certified``: the run
+    ended settled (certified; a law without certificate: in the force band)."""
     if m.termination in ("diverged", "jumps"):
         return "failed"
     if m.termination == "zeno":
@@ -238,7 +256,7 @@ def summary(params: BasinParams, table: Table) -> dict[str, dict[str, Any]]:
     out = {}
     total = params.x1[2] * params.x2[2]
     law, status, term = (CSV_COLUMNS.index(c) for c in ("law", "status", "termination"))
-    for name in params.laws:
+    for name in map(label, params.laws):
         rows = [r for r in table.rows if r[law] == name]
         st = [r[status] for r in rows]
         counts = {k: st.count(k) for k in STATUS}
@@ -263,13 +281,19 @@ def agreement(a: Table, b: Table) -> dict[str, float]:
 
 
 def tables(params: BasinParams, plant: str, records: dict[str, Any], tasks: list[Task],
-           certs: dict[str, Any]) -> tuple[Table, str, dict[str, Any]]:
-    """(basin.csv as a Table, basin.md, basin.json); deterministic, task order."""
-    table = Table(CSV_COLUMNS, tuple((t.law, *rec) for t in tasks for rec in records[t.key]))
+           certs: dict[str, Any], said: list[str] | None = None
+           ) -> tuple[Table, str, dict[str, Any]]:
+    """(basin.csv as a Table, basin.md, basin.json); deterministic, task order. ``certs``: per
+    law label, ``Settling.to_dict`` (None: no certificate, judged by the band); ``said``: the
+    study's notes (law files' sections not used), in .md and .json."""
+    table = Table(CSV_COLUMNS, tuple((label(t.law), *rec) for t in tasks
+                                     for rec in records[t.key]))
     summ = summary(params, table)
+    builtin = all(law in LAWS for law in params.laws)
     md = [f"No-bounce map ({plant}): x1_0 in [{params.x1[0]:g}, {params.x1[1]:g}] mm x "
           f"x2_0 in [{params.x2[0]:g}, {params.x2[1]:g}] mm/s, {params.x1[2]} x {params.x2[2]} "
-          f"starts (cell centres), q = 0.", "",
+          "starts (cell centres), q = 0" + ("" if builtin else " (an affine law: its start "
+                                            "mode)") + ".", "",
           "| law | clean | bounce | zeno | false detection | failed | clean fraction | "
           "clean area [mm*mm/s] |", "|---" * 8 + "|"]
     for law, s in summ.items():
@@ -278,10 +302,18 @@ def tables(params: BasinParams, plant: str, records: dict[str, Any], tasks: list
                   f"{c['false_detection']} | {c['failed']} | {s['clean_fraction']:.4g} | "
                   f"{s['clean_area']:.4g} |")
     md += ["", "Status: " + "; ".join(f"{k} = {v}" for k, v in STATUS.items()) + "."]
+    band = [k for k, v in certs.items() if v is None]
+    if not builtin and band:
+        md += ["", "No certificate (no certifiable force-loop mode, or noise): "
+               + ", ".join(band) + "; clean there = ends in the force band, no early stop."]
+    if said:
+        md += ["", *(f"Note: {n}." for n in said)]
     meta = {"params": asdict(params), "plant": plant, "status": STATUS,
             "bounce_definition": BOUNCE_DEFINITION, "certificate": certificate.__doc__,
             "certificates": certs, "summary": summ, "cell_area": params.cell_area,
             "x1_0": centres(params.x1).tolist(), "x2_0": centres(params.x2).tolist()}
+    if said:
+        meta["notes"] = list(said)
     return table, "\n".join(md) + "\n", meta
 
 
@@ -345,16 +377,17 @@ def basin(scenario: Scenario | str | Path, params: BasinParams | None = None,
     :func:`hyforce_mj.sweep.sweep` (the total: :func:`estimate`, checked before any run)."""
     params = params or BasinParams()
     sc = as_scenario(scenario)
+    params = replace(params, laws=own_default(sc, params.laws, LAWS))
     est = estimate(sc, params)
     est.check(make_limits(limits, max_rows=max_rows, max_steps=max_steps, max_runs=max_runs))
     plant = params.plant or sc.plant.kind
     raw = copy.deepcopy(sc.raw)
     block = params.block or (BLOCK if plant == "reduced" else 1)
     params = replace(params, plant=plant, block=block)
-    certs = {}
-    for law in params.laws:
-        c = certificate.for_scenario(law_scenario(raw, law, params))  # as the tasks make it
-        certs[law] = c.to_dict() if c is not None else None
+    certs = {label(law): settling(law_scenario(raw, law, params)).to_dict()  # as tasks do
+             for law in params.laws}
+    said = notes(sc, params.laws, "basin.laws")
+    files = files_hash(params.laws, "basin.laws")
     n = params.x1[2] * params.x2[2]
     tasks = [Task(raw, law, k0, min(k0 + block, n), params, plant) for law in params.laws
              for k0 in range(0, n, block)]
@@ -372,7 +405,7 @@ def basin(scenario: Scenario | str | Path, params: BasinParams | None = None,
 
     def make(recs: dict[str, Any]) -> tuple[Table, str, dict[str, Any]]:
         nonlocal agree
-        table, md, meta = tables(params, plant, recs, tasks, certs)
+        table, md, meta = tables(params, plant, recs, tasks, certs, said)
         if ref is not None:
             agree = agreement(table, ref)
             meta["agreement"] = agree
@@ -382,16 +415,18 @@ def basin(scenario: Scenario | str | Path, params: BasinParams | None = None,
         return table, md, meta
 
     res = run_study(BasinResult, "basin", "task", cells, tasks, [t.key for t in tasks],
-                    {"scenario_hash": fingerprint(raw), **asdict(params)}, make, out,
+                    {"scenario_hash": fingerprint(raw), **asdict(params)}
+                    | ({"law_files": files} if files else {}), make, out,
                     "basin", workers, scheduler, progress,
                     None if announce is None else lambda todo, n: announce(est * (todo / n)))
     if out is not None and figures:
         from .plots import basin_map
 
         for law in params.laws:
-            basin_map(res.status(law), params.x1, params.x2, _portrait(raw, law, params),
-                      res.summary[law], _impact(res, law), Path(out) / f"basin_{law}.png",
-                      f"{law} ({plant})")
+            name = label(law)
+            basin_map(res.status(name), params.x1, params.x2, _portrait(raw, law, params),
+                      res.summary[name], _impact(res, name), Path(out) / f"basin_{name}.png",
+                      f"{name} ({plant})")
     return res
 
 
@@ -402,10 +437,13 @@ def _impact(res: BasinResult, law: str) -> np.ndarray:
         p["x2"][2], p["x1"][2])
 
 
-def _portrait(raw: dict[str, Any], law: str, params: BasinParams) -> dict[str, Any]:
-    """What draw_design draws for this law on the true surface; the thresholds of the law."""
+def _portrait(raw: dict[str, Any], law: str, params: BasinParams) -> dict[str, Any] | None:
+    """What draw_design draws for this law on the true surface; the thresholds of the law
+    (None for a law that is not built in: its map is drawn without a design overlay)."""
     from .design import portrait
 
+    if law not in LAWS:
+        return None
     sc = law_scenario(raw, law, params)
     c, e = sc.controller, sc.environment
     g1 = c.gamma1 if law == "hybrid" else c.gamma

@@ -6,13 +6,18 @@ every ``noise.sample_time`` s (1 ms if the scenario's is 0), seed
 common random numbers). Per run (units N, mm, s):
 
 * ``switches``: controller jumps; ``bounced``: >= 1 bounce (trajectory.BOUNCE_DEFINITION);
-* ``false_detections``: switches q 0 -> 1 taken while the true x1 < 0 (free flight);
+* ``false_detections``: switches q 0 -> 1 taken while the true x1 < 0 (free flight); an
+  affine law: jumps out of its start mode while x1 < 0 (``lawset.detection``);
 
-Laws: the built-in ones (the scenario's gains) and the shipped affine laws impedance,
-guarded, spott (``lawset.with_law``: their controller and start mode replace the scenario's).
+Laws (``hyforce_mj.lawset``): the built-in ones (the scenario's gains), the shipped affine
+laws impedance, guarded, spott, law files (``*.toml``: their controller and start mode replace
+the scenario's; their other sections are not used, listed in the notes where they differ)
+and ``"affine"``, the scenario's own affine law (the default on an affine scenario).
 * ``rms_error``: RMS over time of the *true* fc - fd over the last half of the run (t >= T/2;
   ``trajectory.time_rms``: a jump's two rows at one instant count once);
-* final x1, x2, fc, q.
+* final x1, x2, fc, q; "in force mode" (``final_q1_rate``): the fraction of runs ending in
+  the law's force mode (``lawset.force_mode``: q = 1 of a built-in law; an affine law's mode
+  named "force", else its force-loop mode; empty if it has neither).
 
 With ``ke_range`` / ``be_range`` (``--ke 5:20 --be 0.2:0.4``) each run also draws the true
 surface uniformly from that box (:func:`surface`; the same surface for every law at a run
@@ -30,7 +35,7 @@ from __future__ import annotations
 import copy
 import math
 from collections.abc import Callable
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, fields, replace
 from pathlib import Path
 from typing import Any
 
@@ -39,9 +44,19 @@ import numpy as np
 from . import trajectory
 from .budget import NO_LIMITS, Estimate, Hint, Limits, estimate_run, estimate_study
 from .budget import limits as make_limits
+from .control import LAWS
 from .errors import InputError
 from .executor import StudyResult, fingerprint, run_study
-from .lawset import LAW_NAMES, with_law
+from .lawset import (
+    check_laws,
+    detection,
+    files_hash,
+    force_mode,
+    label,
+    notes,
+    own_default,
+    with_law,
+)
 from .robust import check_range
 from .run import PLANTS, run
 from .scenario import Scenario, as_scenario, from_dict
@@ -95,10 +110,7 @@ class MCParams:
             lo = 1 if name == "runs" else 0
             if isinstance(v, bool) or not isinstance(v, int) or v < lo:
                 raise InputError(f"montecarlo.{name}", f"must be a whole number >= {lo}, got {v!r}")
-        laws = tuple(self.laws)
-        if not laws or any(v not in LAW_NAMES for v in laws) or len(set(laws)) != len(laws):
-            raise InputError("montecarlo.laws", f"must be distinct laws of {', '.join(LAW_NAMES)}, "
-                                                f"got {laws!r}")
+        laws = check_laws(self.laws, "montecarlo.laws")
         if not (isinstance(self.sample_time, int | float) and self.sample_time > 0
                 and math.isfinite(self.sample_time)):
             raise InputError("montecarlo.sample_time", f"must be > 0 [s], got {self.sample_time!r}")
@@ -111,6 +123,10 @@ class MCParams:
             v = getattr(self, name)
             if v is not None:
                 object.__setattr__(self, name, check_range(f"montecarlo.{name}", v, InputError))
+
+
+DEFAULT_LAWS: tuple[str, ...] = next(f.default for f in fields(MCParams)
+                                     if f.name == "laws")  # type: ignore[assignment]
 
 
 @dataclass(frozen=True)
@@ -169,11 +185,12 @@ def task_scenario(t: MCTask) -> Scenario:
     return from_dict(r, name=f"mc_{t.law}_{t.sigma_index}_{t.run_index}")
 
 
-def false_detections(sol: Solution) -> int:
-    """Switches q 0 -> 1 taken while the true x1 < 0 (free flight)."""
+def false_detections(sol: Solution, leaves: int = 0, enters: int | None = 1) -> int:
+    """Switches q 0 -> 1 (``leaves`` -> ``enters``; None: any other mode) taken while the
+    true x1 < 0 (free flight)."""
     data = sol.data
     return trajectory.false_detections(sol.jumps, data[:, COLUMNS.index("t")],
-                                       data[:, COLUMNS.index("x1")])
+                                       data[:, COLUMNS.index("x1")], leaves, enters)
 
 
 def one_run(t: MCTask) -> dict[str, Any]:
@@ -183,14 +200,15 @@ def one_run(t: MCTask) -> dict[str, Any]:
     m, sol = res.metrics, res.solution
     data = sol.data
     tcol = data[:, COLUMNS.index("t")]
-    false = false_detections(sol)
+    false = false_detections(sol, *detection(sc))
     late = tcol >= 0.5 * tcol[-1]
     err = data[late, COLUMNS.index("fc")] - float(sc.controller.fd)  # type: ignore[arg-type]
     return {"law": t.law, "sigma": t.sigma, "run": t.run_index, "seed": sc.noise.seed,
             "switches": m.switches, "bounces": m.bounces, "false_detections": false,
             "rms_error": time_rms(tcol[late], err), "final_x1": m.final_position,
             "final_x2": m.final_velocity, "final_fc": m.final_force,
-            "final_q": m.final_mode, "termination": m.termination} | (
+            "final_q": m.final_mode, "force_mode": force_mode(sc),
+            "termination": m.termination} | (
                 {"ke": sc.environment.ke, "be": sc.environment.be} if t.params.box else {})
 
 
@@ -202,6 +220,7 @@ def aggregate(recs: list[dict[str, Any]]) -> dict[str, Any]:
         return np.array([float(r[k]) for r in recs])
 
     sw, fd = arr("switches"), arr("false_detections")
+    fm = recs[0].get("force_mode", 1)  # journals before affine laws: built-in laws, q = 1
     return {"law": recs[0]["law"], "sigma": recs[0]["sigma"], "runs": len(recs),
             "bounce_rate": float(np.mean(arr("bounces") > 0)),
             "switches_mean": float(np.mean(sw)), "switches_max": int(np.max(sw)),
@@ -213,17 +232,20 @@ def aggregate(recs: list[dict[str, Any]]) -> dict[str, Any]:
             "final_x1_std": float(np.std(arr("final_x1"))),
             "final_fc_mean": float(np.mean(arr("final_fc"))),
             "final_fc_std": float(np.std(arr("final_fc"))),
-            "final_q1_rate": float(np.mean([r["final_q"] == 1 for r in recs])),
+            "final_q1_rate": None if fm is None else float(np.mean([r["final_q"] == fm
+                                                                    for r in recs])),
             "failed": sum(r["termination"] != "time" for r in recs)}
 
 
-def tables(params: MCParams, records: dict[str, Any]) -> tuple[Table, str, dict[str, Any]]:
-    """(montecarlo.csv as a Table, montecarlo.md, montecarlo.json); deterministic."""
+def tables(params: MCParams, records: dict[str, Any], notes: list[str] | None = None
+           ) -> tuple[Table, str, dict[str, Any]]:
+    """(montecarlo.csv as a Table, montecarlo.md, montecarlo.json); deterministic.
+    ``notes``: what the study did not use (law files' other sections), in .md and .json."""
     rows = []
     for law in params.laws:
         for si in range(len(params.sigma)):
             keys = [MCTask({}, law, si, i, params).key for i in range(params.runs)]
-            rows.append(aggregate([records[k] for k in keys]))
+            rows.append(aggregate([records[k] for k in keys]) | {"law": label(law)})
     md = ["| law | sigma [N] | runs | bounce rate | switches mean | max | false det. mean | "
           "rms(fc-fd) [N] | final x1 [mm] | final fc [N] | in force mode |", "|---" * 11 + "|"]
     for r in rows:
@@ -232,7 +254,7 @@ def tables(params: MCParams, records: dict[str, Any]) -> tuple[Table, str, dict[
                   f"{r['false_detections_mean']:.3g} | {r['rms_error_mean']:.4g} | "
                   f"{r['final_x1_mean']:.4g} ± {r['final_x1_std']:.2g} | "
                   f"{r['final_fc_mean']:.4g} ± {r['final_fc_std']:.2g} | "
-                  f"{r['final_q1_rate']:.3g} |")
+                  f"{'-' if r['final_q1_rate'] is None else format(r['final_q1_rate'], '.3g')} |")
     meta = {"params": asdict(params), "bounce_definition": BOUNCE_DEFINITION,
             "definitions": __doc__, "rows": rows}
     if params.box:  # per run: the drawn surface and what happened on it (figures, bins)
@@ -241,8 +263,15 @@ def tables(params: MCParams, records: dict[str, Any]) -> tuple[Table, str, dict[
                                        "bounces", "false_detections", "termination")}
                             for law in params.laws for si in range(len(params.sigma))
                             for i in range(params.runs)]
-    md += ["", f"Bounce: {BOUNCE_DEFINITION}. False detection: a switch q 0 -> 1 while the "
-           "true x1 < 0. rms(fc - fd): true force over the last half of each run."]
+    builtin = all(law in LAWS for law in params.laws)
+    md += ["", f"Bounce: {BOUNCE_DEFINITION}. False detection: a switch q 0 -> 1 "
+           + ("" if builtin else "(an affine law: a jump out of its start mode) ")
+           + "while the true x1 < 0. rms(fc - fd): true force over the last half of each run."
+           + ("" if builtin else " In force mode: runs ending in the law's force mode (an "
+              "affine law: its mode named 'force', else its force-loop mode; '-': none).")]
+    if notes:
+        meta["notes"] = list(notes)
+        md += ["", *(f"Note: {n}." for n in notes)]
     return Table.from_records(AGG_COLUMNS, rows), "\n".join(md) + "\n", meta
 
 
@@ -283,13 +312,17 @@ def montecarlo(scenario: Scenario | str | Path, params: MCParams,
     ``scheduler``, ``progress``, ``limits``, ``max_rows``, ``max_steps``, ``max_runs``,
     ``announce`` as for :func:`hyforce_mj.sweep.sweep` (the total: :func:`estimate`)."""
     scenario = as_scenario(scenario)
+    params = replace(params, laws=own_default(scenario, params.laws, DEFAULT_LAWS))
     est = estimate(scenario, params)
     est.check(make_limits(limits, max_rows=max_rows, max_steps=max_steps, max_runs=max_runs))
     raw = copy.deepcopy(scenario.raw)
     tasks = [MCTask(raw, law, si, i, params) for law in params.laws
              for si in range(len(params.sigma)) for i in range(params.runs)]
+    files = files_hash(params.laws, "montecarlo.laws")  # a changed law file: another study
+    said = notes(scenario, params.laws, "montecarlo.laws")
     return run_study(MonteCarloResult, "montecarlo", "run", one_run, tasks,
-                     [t.key for t in tasks], {"scenario_hash": fingerprint(raw), **params.journal()},
-                     lambda recs: tables(params, recs), out, "montecarlo", workers, scheduler,
-                     progress,
+                     [t.key for t in tasks], {"scenario_hash": fingerprint(raw), **params.journal()}
+                     | ({"law_files": files} if files else {}),
+                     lambda recs: tables(params, recs, said), out, "montecarlo", workers,
+                     scheduler, progress,
                      None if announce is None else lambda todo, n: announce(est * (todo / n)))

@@ -241,13 +241,14 @@ STATUS_COLOURS = {"clean": "#4daf4a", "bounce": "#e41a1c", "zeno": "#984ea3",
 
 
 def basin_map(status: np.ndarray, x1: tuple[float, float, int], x2: tuple[float, float, int],
-              des: dict[str, Any], summary: dict[str, Any], impact: np.ndarray,
+              des: dict[str, Any] | None, summary: dict[str, Any], impact: np.ndarray,
               path: str | Path, title: str = "") -> Path:
     """A no-bounce map over Fig. 7's axes -> PNG: each start's status (``status``: words,
     shape (n_x2, n_x1)) on its cell, the contour where the impact velocity equals the design's
     v* (``impact`` [mm/s], NaN: no contact), and ``draw_design``'s level sets, the law's
     force lines (``des["law"]``: hybrid gamma1, gamma2; threshold gamma; discontinuous none)
-    and equilibria at x1 >= 0."""
+    and equilibria at x1 >= 0 (``des`` None: a law without such a design, e.g. an affine
+    law: the statuses and the surface only)."""
     from matplotlib.colors import ListedColormap
     from matplotlib.patches import Patch
 
@@ -259,15 +260,20 @@ def basin_map(status: np.ndarray, x1: tuple[float, float, int], x2: tuple[float,
     e2 = np.linspace(x2[0], x2[1], x2[2] + 1)
     ax.pcolormesh(e1, e2, idx, cmap=ListedColormap([STATUS_COLOURS[k] for k in names]),
                   vmin=-0.5, vmax=len(names) - 0.5, shading="flat", alpha=0.85)
-    right = max(1.25 * max(des["x1F"] + (des["r_max"] / des["P"][0][0]) ** 0.5, des["xP"]),
-                0.08 * (x1[1] - x1[0]))
+    right = 0.08 * (x1[1] - x1[0]) if des is None else max(
+        1.25 * max(des["x1F"] + (des["r_max"] / des["P"][0][0]) ** 0.5, des["xP"]),
+        0.08 * (x1[1] - x1[0]))
     xlim = (x1[0], max(x1[1], 0.0) + right)
     ylim = (min(x2[0], 0.0) - 0.05 * (x2[1] - x2[0]), x2[1])
-    law = des.get("law", "hybrid")
-    lines = {"hybrid": None, "discontinuous": (),
-             "threshold": ((des["gamma1"], r"$f_c=\gamma$", "--"),)}[law]
-    draw_design(ax, des, xlim, ylim, lines=lines)
-    v = des.get("v_max")
+    if des is None:
+        law = "affine"
+        ax.axvline(0.0, color="k", lw=0.8)
+    else:
+        law = des.get("law", "hybrid")
+        lines = {"hybrid": None, "discontinuous": (),
+                 "threshold": ((des["gamma1"], r"$f_c=\gamma$", "--"),)}[law]
+        draw_design(ax, des, xlim, ylim, lines=lines)
+    v = None if des is None else des.get("v_max")
     if v is not None:
         if law == "discontinuous":  # draw_design marks v* for the laws that switch on fc
             ax.plot(0.0, v, "o", mfc="none", mec="k", ms=7, label=f"v* = {v:.3g} mm/s at x1 = 0")

@@ -99,6 +99,14 @@ def names(name: str, valid: Sequence[str]) -> Callable[[str], tuple[str, ...]]:
     return conv
 
 
+def laws_list(text: str) -> tuple[str, ...]:
+    """``--laws``: a comma list of study laws (``lawset.check_laws``: built-in and shipped
+    names, ``affine``, ``.toml`` law files)."""
+    from ..lawset import check_laws
+
+    return check_laws(tuple(v.strip() for v in text.split(",") if v.strip()), "--laws")
+
+
 class Parser(argparse.ArgumentParser):
     """argparse that raises InputError (one line, exit 2) instead of printing usage."""
 

@@ -11,10 +11,10 @@ from ..errors import InputError
 from .args import (
     announce,
     integer,
+    laws_list,
     limit_flags,
     limit_options,
     limits_of,
-    names,
     number,
     study_options,
     verb,
@@ -61,7 +61,11 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     p.add_argument("--x2", type=axis("x2"), default=(0.0, 20.0, 200),
                    help="start velocities LO:HI:N [mm/s] (> 0: towards the surface), e.g. "
                         "0:20:200 (default: 0:20:200)")
-    p.add_argument("--laws", type=names("laws", LAWS), default=LAWS, help="comma list of laws")
+    p.add_argument("--laws", type=laws_list, default=LAWS,
+                   help="comma list of laws: hybrid, discontinuous, threshold, impedance, "
+                        "guarded, spott, affine (the scenario's own affine law) or .toml law "
+                        "files; default the three built-in laws, or affine on an affine "
+                        "scenario")
     p.add_argument("--duration", type=number("duration", positive=True), default=None,
                    help="run length [s] (default: the scenario's run.duration)")
     p.add_argument("--no-early-stop", action="store_true",
@@ -85,7 +89,7 @@ def cmd(a: argparse.Namespace) -> int:
     res = basin(sc, params, a.out, a.workers, a.scheduler, enabled(a),
                 figures=not a.no_figures, limits=limits_of(a), announce=announce)
     n = params.x1[2] * params.x2[2]
-    print(f"basin: {n} starts x {len(params.laws)} laws, computed {res.computed} tasks in "
+    print(f"basin: {n} starts x {len(res.summary)} laws, computed {res.computed} tasks in "
           f"{res.elapsed_s:.1f} s; {a.out}/basin.csv, .md, .json"
           + ("" if a.no_figures else ", basin_<law>.png"))
     for law, s in res.summary.items():
@@ -95,4 +99,6 @@ def cmd(a: argparse.Namespace) -> int:
         if agree:
             line += f"; agrees with the reduced model on {agree[law]:.3g} of the starts"
         print(line)
+    for note in res.meta.get("notes", []):
+        print(f"basin: note: {note}")
     return 0

@@ -7,14 +7,14 @@ import argparse
 from typing import Any
 
 from ..errors import InputError
-from ..lawset import LAW_NAMES
+from ..lawset import LAW_NAMES, OWN
 from .args import (
     announce,
     integer,
+    laws_list,
     limit_flags,
     limit_options,
     limits_of,
-    names,
     numbers,
     study_options,
     value_or_range,
@@ -43,8 +43,10 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
                    help="comma list of force noise std [N], e.g. 0.01,0.5,1,2")
     p.add_argument("--runs", type=integer("runs", minimum=1), required=True,
                    help="runs per (law, sigma)")
-    p.add_argument("--laws", type=names("laws", LAW_NAMES), default=LAWS_DEFAULT,
-                   help="comma list of laws")
+    p.add_argument("--laws", type=laws_list, default=LAWS_DEFAULT,
+                   help=f"comma list of laws: {', '.join(LAW_NAMES)}, {OWN} (the scenario's "
+                        "own affine law) or .toml law files (their [controller] and initial.q); "
+                        f"default {','.join(LAWS_DEFAULT)}, or {OWN} on an affine scenario")
     p.add_argument("--seed", type=integer("seed", minimum=0), default=None,
                    help="base seed (default: the scenario's noise.seed)")
     p.add_argument("--ke", type=value_or_range("ke"), default=None,
@@ -82,4 +84,6 @@ def study(a: argparse.Namespace, sigma: tuple[float, ...], laws: tuple[str, ...]
                      limits=limits_of(a), announce=announce)
     print(f"montecarlo: {len(res.rows)} (law, sigma) rows, computed {res.computed}"
           f" runs in {res.elapsed_s:.1f} s; tables in {a.out}/montecarlo.csv, .md, .json")
+    for n in res.meta.get("notes", []):
+        print(f"montecarlo: note: {n}")
     return 0
