@@ -18,6 +18,17 @@ x1d = 2 x1d_min, gammas mid-range) and, for each law, the farthest start ``x1(0)
 * assumption: clean starts form an interval [x0, 0). Checked at 0.1, 0.3, 0.5, 0.7, 0.9,
   0.99 * x0 (must be clean) and 1.01, 2 * x_bounce (must not); violations are reported.
 
+**Fixed laws.** A law that is not re-designed (the scenario's design is not "auto", an
+affine law: ``"affine"``, the scenario's own and the default on an affine scenario, a shipped
+one or a ``.toml`` law file, ``hyforce_mj.lawset``) keeps its controller at every ke; only
+``environment.ke`` changes. Its design columns are empty, and "certified settled" is the
+law's own rule (``lawset.settling``: Lemma 5.1's certificate with its given gains, or in an
+affine law's force-loop mode; a law without one: the true force ends in the band
+``|fc - fd| <= 5 % fd``). A law outside the three built-in ones gets the columns
+``x0_<law>``, ``xb_<law>``, ``x0_<law>_status`` (after :data:`CSV_COLUMNS`; a law file's
+stem). The re-design replaces the scenario's given kf, x1d, gamma1, gamma2, gamma: the
+tables' ``notes`` say which, with the values that replaced them.
+
 Tables, one row per ke: ``table.csv`` (:data:`CSV_COLUMNS`) holds numbers only in its numeric
 columns (design columns, ``x0_<law>`` [mm], ``xb_<law>`` the nearest bouncing start [mm];
 empty where there is none) and one word per law in ``x0_<law>_status`` (:data:`X0_STATUS`:
@@ -31,7 +42,7 @@ from __future__ import annotations
 import copy
 import math
 from collections.abc import Callable
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -41,6 +52,17 @@ from .budget import NO_LIMITS, Estimate, Hint, Limits, estimate_run, estimate_st
 from .budget import limits as make_limits
 from .errors import InputError
 from .executor import StudyResult, fingerprint, run_study
+from .lawset import (
+    Settling,
+    check_laws,
+    files_hash,
+    label,
+    notes,
+    settling,
+    start_mode,
+    with_law,
+)
+from .lawset import own_default as _own_default
 from .run import PLANTS, run
 from .scenario import Scenario, as_scenario, from_dict
 from .table import Table
@@ -96,10 +118,7 @@ class SweepParams:
             raise InputError("sweep.ke", f"must be finite stiffnesses > 0 [N/mm], got {ke!r}")
         if len(set(ke)) != len(ke):
             raise InputError("sweep.ke", f"has duplicates: {ke!r}")
-        laws = tuple(self.laws)
-        if not laws or any(v not in LAWS3 for v in laws) or len(set(laws)) != len(laws):
-            raise InputError("sweep.laws", f"must be distinct laws of {', '.join(LAWS3)}, "
-                                           f"got {laws!r}")
+        laws = check_laws(self.laws, "sweep.laws")
         if not (isinstance(self.tol, int | float) and self.tol > 0):
             raise InputError("sweep.tol", f"must be > 0 [mm] (inf: none), got {self.tol!r}")
         if not (_finite(self.rtol) and self.rtol >= 0):
@@ -132,15 +151,25 @@ class Case:
         return f"ke={self.ke!r}|law={self.law}"
 
 
+def designed(raw: dict[str, Any], law: str) -> bool:
+    """Whether the sweep re-designs ``law`` per ke: a built-in law on a scenario of
+    ``design = "auto"`` (else it is a fixed law, module docstring)."""
+    return law in LAWS3 and raw.get("controller", {}).get("design", "manual") == "auto"
+
+
 def case_scenario(raw: dict[str, Any], ke: float, law: str) -> Scenario:
-    """The scenario at stiffness ``ke`` with the law ``law``, designed by the paper's rule."""
-    r = copy.deepcopy(raw)
+    """The scenario at stiffness ``ke`` with the law ``law``, designed by the paper's rule
+    (a fixed law: its controller as given, ``lawset.with_law``)."""
+    if designed(raw, law):
+        r = copy.deepcopy(raw)
+        ctrl = r.setdefault("controller", {})
+        ctrl["law"] = law
+        for k in DESIGNED:
+            ctrl.pop(k, None)
+    else:
+        r = with_law(raw, law, field="sweep.laws")
     r.setdefault("environment", {})["ke"] = float(ke)
-    ctrl = r.setdefault("controller", {})
-    ctrl["law"] = law
-    for k in DESIGNED:
-        ctrl.pop(k, None)
-    return from_dict(r, name=f"ke{ke:g}_{law}")
+    return from_dict(r, name=f"ke{ke:g}_{label(law)}")
 
 
 def certified(sc: Scenario, m: Metrics) -> bool:
@@ -159,18 +188,28 @@ def certified(sc: Scenario, m: Metrics) -> bool:
     return bool(float(z @ P @ z) < 0.5 * r_cert)
 
 
-def classify(sc: Scenario, x1: float, plant: str | None) -> dict[str, Any]:
-    """Run from (x1, 0), q = 0; extend the duration until certified. ``clean`` = no bounce."""
+def classify(sc: Scenario, x1: float, plant: str | None, settle: Settling | None = None
+             ) -> dict[str, Any]:
+    """Run from (x1, 0), q = 0 (an affine law: its start mode); extend the duration until
+    certified (``settle``: a fixed law's rule, ``lawset.settling``; None: :func:`certified`).
+    ``clean`` = no bounce."""
     dur = sc.run.duration
+
+    def done(s: Scenario, m: Metrics) -> bool:
+        if settle is None:
+            return certified(s, m)
+        q = m.final_mode if m.final_mode is not None else -1
+        return settle.settled(m.final_position, m.final_velocity, q, m.final_force)
+
     for _ in range(MAX_DOUBLINGS + 1):
-        s = sc.with_values(initial={"x1": float(x1), "x2": 0.0, "q": 0},
+        s = sc.with_values(initial={"x1": float(x1), "x2": 0.0, "q": start_mode(sc)},
                            run={"duration": dur, "output_dt": dur / 200})
         m = run(s, plant=plant, limits=NO_LIMITS).metrics  # the sweep's total was checked
         ok_end = m.termination == "time"
-        if m.bounces > 0 or not ok_end or certified(s, m):
+        if m.bounces > 0 or not ok_end or done(s, m):
             break
         dur *= 2
-    cert = ok_end and m.bounces == 0 and certified(s, m)
+    cert = ok_end and m.bounces == 0 and done(s, m)
     return {"x1": float(x1), "clean": bool(cert), "bounces": m.bounces,
             "termination": m.termination, "certified": bool(cert), "duration": dur,
             "impact_velocity": m.impact_velocity}
@@ -180,11 +219,13 @@ def boundary(case: Case) -> dict[str, Any]:
     """Bracket, bisect and check the no-bounce boundary of one (ke, law). Lengths in mm."""
     p = case.params
     sc = case_scenario(case.raw, case.ke, case.law)
+    fixed = not designed(case.raw, case.law)
+    settle = settling(sc) if fixed else None
     runs: list[dict[str, Any]] = []
 
     def clean(x: float) -> bool:
         try:
-            o = classify(sc, x, p.plant)
+            o = classify(sc, x, p.plant, settle)
         except InputError as e:  # the arm cannot be placed that far from its plate
             if e.field in UNREACHABLE:
                 raise _Unreachable from None
@@ -194,7 +235,7 @@ def boundary(case: Case) -> dict[str, Any]:
 
     def check(x: float, expect: bool) -> list[dict[str, Any]]:
         try:
-            return [dict(classify(sc, x, p.plant), expect_clean=expect)]
+            return [dict(classify(sc, x, p.plant, settle), expect_clean=expect)]
         except InputError as e:
             if e.field in UNREACHABLE:
                 return []
@@ -240,15 +281,26 @@ def boundary(case: Case) -> dict[str, Any]:
     if far is not None:
         checks += [c for f in OUTSIDE for c in check(max(f * far, -p.cap), False)]
     bad = [c["x1"] for c in checks if c["clean"] != c["expect_clean"]]
-    d = sc.design
-    assert d is not None
+    d = None if fixed else sc.design
+    assert fixed or d is not None
     impact = next((r["impact_velocity"] for r in runs if r["x1"] == near), None)
     return {"ke": case.ke, "law": case.law, "status": status, "x0": near, "x_bounce": far,
             "width": width, "runs": len(runs) + len(checks), "checks": checks,
             "monotone_violations": bad, "impact_velocity_at_x0": impact,
             "max_duration": max(r["duration"] for r in runs + checks),
-            "x1d": d.x1d, "v_max": d.v_max, "kf": d.kf, "gamma1": d.gamma1,
-            "gamma2": d.gamma2, "gamma": sc.controller.gamma}
+            "x1d": d.x1d if d else None, "v_max": d.v_max if d else None,
+            "kf": d.kf if d else None, "gamma1": d.gamma1 if d else None,
+            "gamma2": d.gamma2 if d else None,
+            "gamma": sc.controller.gamma if not fixed else None} | (
+                {"designed": False, "settling": settle.rule} if settle is not None else {})
+
+
+def own_laws(sc: Scenario, laws: tuple[str, ...]) -> tuple[str, ...]:
+    """The sweep's laws on ``sc``: the default three on a scenario whose own law is fixed (an
+    affine law, or a built-in one of design "manual" or "robust") become that law alone."""
+    if tuple(laws) != LAWS3 or sc.controller.design == "auto":
+        return tuple(laws)
+    return _own_default(sc, laws, LAWS3) if sc.affine is not None else (sc.controller.law,)
 
 
 class _Unreachable(Exception):
@@ -280,9 +332,43 @@ def x0_status(rec: dict[str, Any]) -> str:
     return "bounce" if int(bounces.split()[0]) > 0 else "uncertified"
 
 
-def tables(params: SweepParams, recs: dict[str, dict[str, Any]], raw: dict[str, Any]
-           ) -> tuple[Table, str, dict[str, Any]]:
-    """(table.csv as a Table, table.md, table.json), rows in ke order; deterministic."""
+def columns(params: SweepParams) -> tuple[str, ...]:
+    """table.csv's columns: :data:`CSV_COLUMNS`, then ``x0_<law>``, ``xb_<law>``,
+    ``x0_<law>_status`` of each law outside the three built-in ones."""
+    extra = [label(v) for v in params.laws if v not in LAWS3]
+    return CSV_COLUMNS + tuple(f"{k}_{n}{s}" for n in extra
+                               for k, s in (("x0", ""), ("xb", ""), ("x0", "_status")))
+
+
+def replaced(params: SweepParams, recs: dict[str, dict[str, Any]], raw: dict[str, Any]
+             ) -> str | None:
+    """The note naming the scenario's given values the per-ke re-design replaced (kf, x1d,
+    gamma1, gamma2, gamma), with the values that replaced them; None if none."""
+    ctrl = raw.get("controller", {})
+    laws = [v for v in params.laws if designed(raw, v)]
+    given = [k for k in DESIGNED if k in ctrl and laws]
+    if not given:
+        return None
+    unit = {"kf": "", "x1d": " mm"}
+    parts = []
+    for k in given:
+        vals = []
+        for ke in sorted(params.ke):
+            v = next((recs[Case(raw, ke, law, params).key].get(k) for law in laws
+                      if recs[Case(raw, ke, law, params).key].get(k) is not None), None)
+            vals.append(f"{'-' if v is None else format(v, '.4g')} at ke = {ke:g}")
+        parts.append(f"{k} = {ctrl[k]!r}{unit.get(k, ' N')} by {', '.join(vals)}")
+    return ("design = 'auto': the per-ke re-design replaced the scenario's given "
+            + "; ".join(parts) + " (ke in N/mm; to sweep the given gains, set design = "
+            "'manual' with all of them)")
+
+
+def tables(params: SweepParams, recs: dict[str, dict[str, Any]], raw: dict[str, Any],
+           said: list[str] | None = None) -> tuple[Table, str, dict[str, Any]]:
+    """(table.csv as a Table, table.md, table.json), rows in ke order; deterministic.
+    ``said``: notes on law files (``lawset.notes``); the re-design's note is added."""
+    if not all(v in LAWS3 and designed(raw, v) for v in params.laws):
+        return _tables_fixed(params, recs, raw, said)
     rows: list[dict[str, Any]] = []
     md = ["| ke | x1d ours | x1d paper | v* ours | v* paper | kf ours | kf paper | "
           "x0 Hc ours | x0 Hc paper | x0 disc ours | x0 disc paper | x0 threshold ours |",
@@ -327,7 +413,78 @@ def tables(params: SweepParams, recs: dict[str, dict[str, Any]], raw: dict[str, 
            "ke = 10 is a misprint (text: 40). The paper's x0 "
            "columns do not follow from simulating the stated model; ours are not tuned.",
            f"Monotonicity assumption: {meta['assumption']}; violations: {viol or 'none'}."]
+    _notes(md, meta, params, recs, raw, said)
     return Table.from_records(CSV_COLUMNS, rows), "\n".join(md) + "\n", meta
+
+
+def _notes(md: list[str], meta: dict[str, Any], params: SweepParams,
+           recs: dict[str, dict[str, Any]], raw: dict[str, Any], said: list[str] | None
+           ) -> None:
+    """The tables' notes (``meta["notes"]``, a "Note:" line each in table.md)."""
+    out = [n for n in (replaced(params, recs, raw),) if n] + list(said or [])
+    if out:
+        meta["notes"] = out
+        md += ["", *(f"Note: {n}." for n in out)]
+
+
+def _tables_fixed(params: SweepParams, recs: dict[str, dict[str, Any]], raw: dict[str, Any],
+                  said: list[str] | None) -> tuple[Table, str, dict[str, Any]]:
+    """:func:`tables` of a sweep with a fixed law (or a law outside the three built-in
+    ones): design columns only for the re-designed laws, one x0 column per law."""
+    any_designed = any(designed(raw, v) for v in params.laws)
+    names = [label(v) for v in params.laws]
+    md = ["| ke |" + (" x1d [mm] | v* [mm/s] | kf |" if any_designed else "")
+          + "".join(f" x0 {n} [mm] |" for n in names),
+          "|---" * (1 + 3 * any_designed + len(names)) + "|"]
+    rows: list[dict[str, Any]] = []
+    for ke in sorted(params.ke):
+        by = {v: recs[Case(raw, ke, v, params).key] for v in params.laws}
+        d = next((r for v, r in by.items() if designed(raw, v)), None)
+        row: dict[str, Any] = dict.fromkeys(columns(params)) | {"ke": float(ke)} | {
+            k: d[k] if d else None for k in CSV_COLUMNS[1:6]}
+        for v, rec in by.items():
+            n = label(v)
+            row[f"x0_{n}"], row[f"xb_{n}"] = rec["x0"], rec["x_bounce"]
+            row[f"x0_{n}_status"] = x0_status(rec)
+        rows.append(row)
+
+        def num(text: str) -> str:
+            try:
+                return f"{float(text):.4g}"
+            except ValueError:
+                return text or "-"
+
+        des = (f" {d['x1d']:.4f} | {d['v_max']:.4f} | {d['kf']:.4g} |" if d else
+               " - | - | - |") if any_designed else ""
+        md.append(f"| {ke:g} |{des}" + "".join(f" {num(_x0_text(by[v], params.cap))} |"
+                                               for v in params.laws))
+    viol = {k: r["monotone_violations"] for k, r in sorted(recs.items())
+            if r["monotone_violations"]}
+    fixed = [label(v) for v in params.laws if not designed(raw, v)]
+    by_rule: dict[str, dict[str, list[str]]] = {}
+    for r in sorted(recs.values(), key=lambda r: r["ke"]):
+        if "settling" in r:
+            by_rule.setdefault(label(r["law"]), {}).setdefault(r["settling"], []).append(
+                f"{r['ke']:g}")
+    rules = [f"{n}: " + ", ".join(f"{rule} at ke = {', '.join(k)}" for rule, k in d.items())
+             for n, d in by_rule.items()]
+    meta = {"bounce_definition": BOUNCE_DEFINITION, "params": asdict(params),
+            "scenario_hash": fingerprint(raw), "design_rule": __doc__.split("\n\n")[1],
+            "fixed_laws": fixed, "settling": rules,
+            "tolerance": f"bracket width <= min({params.tol:g} mm, {params.rtol:g} * |x0|)",
+            "assumption": "clean starts form an interval [x0, 0); checked at "
+                          f"{INSIDE} * x0 (clean) and {OUTSIDE} * x_bounce (bounce)",
+            "monotone_violations": viol, "x0_status": X0_STATUS,
+            "cases": [recs[k] for k in sorted(recs)]}
+    md += ["", f"Units: mm, mm/s, N. x0 = farthest start x1(0) (x2(0) = 0, q = 0; an affine "
+           f"law: its start mode) without bounce ({BOUNCE_DEFINITION}) that ends settled, "
+           f"tolerance {meta['tolerance']}; '<x' = no bounce from any start up to x; "
+           "'none:<why>' = not clean even from -start. Fixed laws (their controller as given "
+           f"at every ke, no design columns): {', '.join(fixed) or 'none'}; settled: "
+           + ("; ".join(rules) or "certified (Lemma 5.1)") + ".",
+           f"Monotonicity assumption: {meta['assumption']}; violations: {viol or 'none'}."]
+    _notes(md, meta, params, recs, raw, said)
+    return Table.from_records(columns(params), rows), "\n".join(md) + "\n", meta
 
 
 @dataclass(frozen=True)
@@ -371,7 +528,9 @@ def sweep(scenario: Scenario | str | Path, params: SweepParams, out: str | Path 
           max_rows: float | None = None, max_steps: float | None = None,
           max_runs: float | None = None,
           announce: Callable[[Estimate], None] | None = None) -> SweepResult:
-    """Run the sweep of ``params`` on ``scenario`` (design = "auto" required).
+    """Run the sweep of ``params`` on ``scenario``: design = "auto" re-designs the built-in
+    laws per ke; a fixed law keeps its controller (module docstring). On an affine scenario,
+    or one of design "manual" or "robust", the default laws are its own.
 
     With ``out``: journaled in ``out/journal.jsonl`` (an interrupted sweep resumes with the
     same call; a journal of other parameters is refused, field ``sweep.out``) and the tables
@@ -381,15 +540,16 @@ def sweep(scenario: Scenario | str | Path, params: SweepParams, out: str | Path 
     refused above ``limits`` (``max_rows=`` ... raise one: ``budget.LimitError``, exit 2);
     once the journal is open, ``announce`` gets the part still to compute."""
     scenario = as_scenario(scenario)
-    if scenario.controller.design != "auto":
-        raise InputError("controller.design", "the sweep re-designs per ke: must be 'auto', "
-                         f"got {scenario.controller.design!r}")
+    params = replace(params, laws=own_laws(scenario, params.laws))
     est = estimate(scenario, params)
     est.check(make_limits(limits, max_rows=max_rows, max_steps=max_steps, max_runs=max_runs))
     raw = copy.deepcopy(scenario.raw)
     cases = [Case(raw, ke, law, params) for ke in sorted(params.ke) for law in params.laws]
+    said = notes(scenario, params.laws, "sweep.laws")
+    files = files_hash(params.laws, "sweep.laws")
     return run_study(SweepResult, "sweep", "case", boundary, cases, [c.key for c in cases],
-                     {"scenario_hash": fingerprint(raw), **asdict(params)},
-                     lambda recs: tables(params, recs, raw), out, "table", workers, scheduler,
-                     progress,
+                     {"scenario_hash": fingerprint(raw), **asdict(params)}
+                     | ({"law_files": files} if files else {}),
+                     lambda recs: tables(params, recs, raw, said), out, "table", workers,
+                     scheduler, progress,
                      None if announce is None else lambda todo, n: announce(est * (todo / n)))

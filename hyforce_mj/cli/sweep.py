@@ -13,10 +13,10 @@ from . import montecarlo as mc
 from .args import (
     announce,
     integer,
+    laws_list,
     limit_flags,
     limit_options,
     limits_of,
-    names,
     number,
     numbers,
     study_options,
@@ -44,8 +44,12 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     p.add_argument("--ke", type=numbers("ke", positive=True), default=None,
                    help="comma list of stiffnesses [N/mm], e.g. 1,5,10,20,50,100,200,500 "
                         "(required unless --noise)")
-    p.add_argument("--laws", type=names("laws", LAWS), default=None,
-                   help="comma list of laws (default: all three; hybrid,threshold with --noise)")
+    p.add_argument("--laws", type=laws_list, default=None,
+                   help=f"comma list of laws: {', '.join(LAWS)} (re-designed per ke with design "
+                        "= 'auto'), impedance, guarded, spott, affine (the scenario's own affine "
+                        "law) or .toml law files (fixed laws: their controller at every ke); "
+                        "default all three built-in laws (hybrid,threshold with --noise), or the "
+                        "scenario's own law when it is fixed (affine, or design = 'manual')")
     p.add_argument("--noise", type=numbers("noise"), default=None,
                    help="force noise stds [N]: run the Monte Carlo instead (as hyforce "
                         "montecarlo --sigma)")
@@ -77,8 +81,11 @@ def cmd(a: argparse.Namespace) -> int:
                          rtol=a.rtol, plant=a.plant)
     res = sweep(sc, params, a.out, a.workers, a.scheduler, enabled(a),
                 limits=limits_of(a), announce=announce)
-    print(f"sweep: {len(params.ke)} ke x {len(params.laws)} laws, computed {res.computed} "
+    nlaws = len(res.meta["params"]["laws"])
+    print(f"sweep: {len(params.ke)} ke x {nlaws} laws, computed {res.computed} "
           f"cases in {res.elapsed_s:.1f} s; tables in {a.out}/table.csv, table.md, table.json")
+    for n in res.meta.get("notes", []):
+        print(f"sweep: note: {n}")
     if res.monotone_violations:
         print(f"sweep: non-monotone bounce set: {res.monotone_violations}", file=sys.stderr)
     return 0
