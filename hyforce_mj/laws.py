@@ -8,7 +8,10 @@ and ``[run]`` (and ``[arm]`` with ``plant = "arm"``). Laws:
 * ``impedance``, ``guarded``, ``spott``: the shipped affine laws (``scenarios/law_*.toml``;
   their ``[controller]`` and start mode replace the scenario's; their coefficients are the
   nominal case's numbers, fd = 5 N, ke = 10 N/mm);
-* a path to a TOML file: that file's ``[controller]`` (e.g. an affine law of your own).
+* a path to a TOML file: that file's ``[controller]`` (e.g. an affine law of your own); its
+  other sections are not used (the notes list those that differ from the study scenario);
+* ``affine``: the study scenario's own affine law (on an affine scenario the default laws are
+  it and the three shipped affine laws).
 
 Per run (units N, mm, s; true force fc, not the measurement; fd = the study scenario's):
 
@@ -35,7 +38,7 @@ from typing import Any
 import numpy as np
 
 from .errors import InputError
-from .lawset import LAW_NAMES, SHIPPED_LAWS, with_law
+from .lawset import LAW_NAMES, OWN, SHIPPED_LAWS, check_laws, notes, with_law
 from .montecarlo import run_seed
 from .run import PLANTS, RunResult, run
 from .scenario import Scenario, as_scenario, from_dict
@@ -61,13 +64,7 @@ class LawsParams:
     seed: int = 0
 
     def __post_init__(self) -> None:
-        laws = tuple(self.laws)
-        if not laws or len(set(laws)) != len(laws):
-            raise InputError("laws.laws", f"must be distinct law names, got {laws!r}")
-        for v in laws:
-            if v not in LAW_NAMES and not v.endswith(".toml"):
-                raise InputError("laws.laws", f"unknown law {v!r}: one of "
-                                              f"{', '.join(LAW_NAMES)} or a .toml file")
+        laws = check_laws(self.laws, "laws.laws")
         if self.plant is not None and self.plant not in PLANTS:
             raise InputError("laws.plant", f"must be one of {', '.join(PLANTS)}")
         if not (isinstance(self.sigma, int | float) and math.isfinite(self.sigma)
@@ -84,8 +81,7 @@ class LawsParams:
 
 def law_scenario(sc: Scenario, law: str) -> Scenario:
     """The study scenario ``sc`` with ``law``'s controller (see the module docstring)."""
-    other = None if law in LAW_NAMES else as_scenario(Path(law)).raw
-    raw = with_law(sc.raw, law, other)
+    raw = with_law(sc.raw, law)  # a law file: loaded, its bad field refused in one line
     return from_dict(raw, name=f"{sc.name}_{Path(law).stem}", source_hash=sc.source_hash)
 
 
@@ -125,6 +121,7 @@ class LawsResult:
     markdown: str
     records: dict[str, list[dict[str, Any]]]
     traces: dict[str, tuple[np.ndarray, np.ndarray]] = field(repr=False)
+    notes: tuple[str, ...] = ()  #: what the study did not use (law files' other sections)
 
     def to_dict(self) -> dict[str, Any]:
         """laws.json: the parameters, the definitions, the rows and every run's metrics."""
@@ -133,7 +130,8 @@ class LawsResult:
                 "params": {"laws": list(p.laws), "plant": p.plant, "sigma": p.sigma,
                            "runs": p.runs, "seed": p.seed},
                 "bounce_definition": BOUNCE_DEFINITION, "definitions": __doc__,
-                "rows": list(self.table), "runs": self.records}
+                "rows": list(self.table), "runs": self.records} | (
+                    {"notes": list(self.notes)} if self.notes else {})
 
 
 def _mean(vals: list[Any]) -> float | None:
@@ -144,6 +142,9 @@ def _mean(vals: list[Any]) -> float | None:
 def study(scenario: Scenario | str | Path, params: LawsParams) -> LawsResult:
     """Run every law of ``params`` on ``scenario`` (module docstring); nothing is written."""
     sc = as_scenario(scenario)
+    if sc.affine is not None and params.laws == LAW_NAMES:  # the built-in laws need gains
+        params = LawsParams((OWN, *SHIPPED_LAWS), params.plant, params.sigma, params.runs,
+                            params.seed)
     fd = sc.fd
     plant = params.plant or sc.plant.kind
     rows, records, traces = [], {}, {}
@@ -170,7 +171,10 @@ def study(scenario: Scenario | str | Path, params: LawsParams) -> LawsResult:
         row["failed"] = sum(r["termination"] in ("diverged", "zeno") for r in recs)
         rows.append(row)
     table = Table.from_records(COLUMNS_OUT, rows)
-    return LawsResult(params, sc.name, fd, table, _markdown(rows, params, fd), records, traces)
+    said = tuple(notes(sc, params.laws, "laws.laws"))
+    md = _markdown(rows, params, fd) + ("\n" + "".join(f"Note: {n}.\n" for n in said)
+                                        if said else "")
+    return LawsResult(params, sc.name, fd, table, md, records, traces, said)
 
 
 def _f(v: Any, fmt: str) -> str:

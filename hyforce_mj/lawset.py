@@ -88,13 +88,14 @@ def own_default(sc: Scenario, laws: tuple[str, ...], default: tuple[str, ...]
 def law_file(path: str | Path, field: str = "laws.laws") -> dict[str, Any]:
     """The validated document of a law file; a bad file is refused in one line naming the
     bad field and the file (``InputError``)."""
-    from .scenario import load
+    from .scenario import load, resolve
 
+    if not resolve(path).is_file():
+        raise InputError(field, f"no such law file: {path}")
     try:
         sc = load(path)
     except InputError as e:
-        raise InputError(e.field or field, f"{e.message} (law file {path} of {field})"
-                         ) from None
+        raise InputError(e.field or field, f"{e.message} (in the law file {path})") from None
     if "controller" not in sc.raw:
         raise InputError(field, f"law file {path} has no [controller] table")
     return sc.raw
