@@ -157,8 +157,8 @@ def unused(sc: Scenario, other: dict[str, Any], name: str) -> str | None:
                             f"{'not set' if ours is None else repr(ours)})")
     if not diff:
         return None
-    return (f"law file {name}: only its [controller] and initial.q are used; its "
-            + ", ".join(diff) + " are not (the study scenario's values apply)")
+    return (f"law file {name}: only its [controller] and initial.q are used; not used (the "
+            "study scenario's values apply): " + ", ".join(diff))
 
 
 def _same(a: Any, b: Any) -> bool:

@@ -20,6 +20,8 @@ from hyforce_mj.trajectory import BOUNCE_DEFINITION, Metrics
 
 ROOT = Path(__file__).resolve().parents[1]
 NOMINAL = ROOT / "scenarios" / "paper_nominal.toml"
+AFFINE_HC = ROOT / "scenarios" / "affine_hybrid.toml"  # the paper's Hc written as affine data
+SOFTLAND = ROOT / "tests" / "data" / "softland.toml"  # a three-mode law: approach, land, force
 WORDS = ("law", "status", "termination")
 SMALL = hy.BasinParams(x1=(-40.0, 0.0, 5), x2=(0.0, 100.0, 4), block=4)  # 15 tasks
 
@@ -295,3 +297,109 @@ def test_map_estimated_and_refused_before_any_run(tmp_path: Path, capsys: pytest
     err = capsys.readouterr().err
     assert len(err.strip().splitlines()) == 1 and "--x1: would make 60 runs" in err, err
     assert not out.exists()
+
+
+def test_affine_encoding_of_hc_gives_the_builtin_map(sc):
+    """scenarios/affine_hybrid.toml (its own law by default) maps exactly as the built-in Hc:
+    every cell's status, impact, switches, false detections, final state, early stop and
+    certificate equal, on a grid with clean and bouncing starts."""
+    p = hy.BasinParams(x1=(-40.0, 0.0, 6), x2=(0.0, 100.0, 5))
+    aff = hy.basin(hy.load(AFFINE_HC), p)
+    ref = hy.basin(sc, hy.BasinParams(x1=p.x1, x2=p.x2, laws=("hybrid",)))
+    assert set(aff.table["law"]) == {"affine"}
+    for a, b in zip(aff.table, ref.table, strict=True):
+        assert {k: v for k, v in a.items() if k != "law"} == \
+            {k: v for k, v in b.items() if k != "law"}
+    counts = aff.summary["affine"]["counts"]
+    assert counts == ref.summary["hybrid"]["counts"] and counts["clean"] > 0 < counts["bounce"]
+    assert aff.meta["certificates"]["affine"] == ref.meta["certificates"]["hybrid"]
+
+
+def _free_jumps_out_of(res: hy.RunResult, q0: int) -> int:
+    """Jumps out of mode q0 while the true x1 < 0, counted here from the run's own rows."""
+    return sum(1 for j in res.jumps if j.q_from == q0
+               and res.x1[min(np.searchsorted(res.t, j.t), len(res.t) - 1)] < 0)
+
+
+def test_three_mode_law_against_full_length_runs():
+    """A three-mode law whose initial.q is a mode name ("approach"): each cell's status
+    from full-length independent runs (10 s, no early stop): bounce if any, else false
+    detection if it left "approach" in free flight, else clean iff it ends in "force" at
+    fc = fd; the map's certificate (mode "force", leave at fc <= 0.3 N) agrees."""
+    sc = hy.load(SOFTLAND)
+    res = hy.basin(sc, hy.BasinParams(x1=(-4.0, 0.0, 4), x2=(0.0, 150.0, 4)))
+    assert res.meta["certificates"]["affine"]["mode"] == 2
+    for r in res.table:
+        full = hy.run(sc.with_values(initial={"x1": r["x1_0"], "x2": r["x2_0"]},
+                                     run={"duration": 10.0}))
+        m = full.metrics
+        false = _free_jumps_out_of(full, 0)
+        expect = ("bounce" if m.bounces else "false_detection" if false else
+                  "clean" if m.final_mode == 2 and abs(m.final_force - 5.0) < 1e-6 else "failed")
+        assert r["status"] == expect, r
+        assert r["impact_velocity"] == pytest.approx(m.impact_velocity, rel=1e-9)
+    st = list(res.table["status"])
+    assert st.count("clean") >= 4 and st.count("bounce") >= 4
+
+
+def test_a_law_without_certificate_is_judged_by_the_band(sc, tmp_path):
+    """A force mode with a velocity term (u = fc + 40 (fd - fc) - 0.1 x2) is no Lemma 5.1
+    force loop: no certificate, no early stop; a run is clean iff it neither bounces nor
+    detects early and its true force ends within 5 % of fd. The guarded move holds where
+    it stopped, above the band (5.36 N from 1 mm at rest): failed."""
+    damped = tmp_path / "damped.toml"
+    damped.write_text(SOFTLAND.read_text().replace("u = { fc = -39.0, const = 200.0 }",
+                                                   "u = { fc = -39.0, x2 = -0.1, const = 200.0 }"))
+    res = hy.basin(hy.load(damped), hy.BasinParams(x1=(-4.0, 0.0, 4), x2=(0.0, 150.0, 4)))
+    assert res.meta["certificates"]["affine"] is None and "no early stop" in res.markdown
+    for r in res.table:
+        assert r["termination"] == "time" and r["certified"] == 0
+        if r["bounces"] == 0 and r["false_detections"] == 0:
+            assert (r["status"] == "clean") == (abs(r["final_fc"] - 5.0) <= 0.25)
+    st = list(res.table["status"])
+    assert st.count("clean") >= 4 and st.count("bounce") >= 4
+    g = hy.basin(sc, hy.BasinParams(x1=(-2.0, 0.0, 1), x2=(0.0, 0.1, 1), laws=("guarded",),
+                                    duration=3.0))
+    (row,) = list(g.table)
+    assert row["status"] == "failed" and row["final_fc"] == pytest.approx(5.36, abs=0.01)
+
+
+def test_cli_runs_affine_laws_and_notes_law_files(tmp_path, capsys):
+    """The CLI on an affine scenario (initial.q a name, or 0), and --laws FILE.toml on a
+    built-in one: exit 0; the law file's sections the map does not use are noted."""
+    q0 = tmp_path / "soft_q0.toml"
+    q0.write_text(SOFTLAND.read_text().replace('q = "approach"', "q = 0"))
+    grid = ["--x1", "-4:0:2", "--x2", "0:150:2", "--no-figures"]
+    for f in (SOFTLAND, q0):
+        assert main(["basin", str(f), *grid, "--out", str(tmp_path / f.stem)]) == 0
+        assert "affine: clean 2/4" in capsys.readouterr().out
+    out = tmp_path / "mixed"
+    assert main(["basin", str(NOMINAL), "--laws", f"hybrid,{SOFTLAND}", "--x1", "-4:0:2",
+                 "--x2", "0:150:2", "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "softland: clean 2/4" in text
+    assert "initial.x1 = -2.0 (scenario: -1.0), run.duration = 5.0 (scenario: 10.0)" in text
+    meta = json.loads((out / "basin.json").read_text())
+    assert len(meta["notes"]) == 1 and "law file" in meta["notes"][0]
+    assert (out / "basin_softland.png").read_bytes()[:4] == b"\x89PNG"
+    bad = tmp_path / "bad.toml"
+    bad.write_text(SOFTLAND.read_text().replace('to = "land"', 'to = "lnad"', 1))
+    assert main(["basin", str(NOMINAL), "--laws", str(bad), *grid, "--out",
+                 str(tmp_path / "bad")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("hyforce: error: controller.guard[0].to: "
+                                               "unknown mode 'lnad'")
+    assert not (tmp_path / "bad").exists()
+
+
+def test_arm_map_of_the_affine_encoding_equals_the_builtin(sc):
+    """On the arm (2 starts, 2.5 s): the affine encoding of Hc maps as the built-in law,
+    every column (early stop included), and agrees with its reduced map."""
+    p = hy.BasinParams(x1=(-30.0, 0.0, 2), x2=(0.0, 60.0, 1), plant="arm", duration=2.5)
+    aff = hy.basin(hy.load(AFFINE_HC), p, workers=1)
+    ref = hy.basin(sc, hy.BasinParams(x1=p.x1, x2=p.x2, laws=("hybrid",), plant="arm",
+                                      duration=2.5), workers=1)
+    for a, b in zip(aff.table, ref.table, strict=True):
+        assert {k: v for k, v in a.items() if k != "law"} == \
+            {k: v for k, v in b.items() if k != "law"}
+    assert aff.meta["agreement"]["affine"] == ref.meta["agreement"]["hybrid"]

@@ -141,3 +141,41 @@ def test_cli_writes_the_table_and_refuses_bad_flags(tmp_path: Path,
     assert main(["laws", str(sc), "--noise", "0.5", "--out", str(out)]) == 2
     assert "--runs" in capsys.readouterr().err
     assert np.isfinite(float(csv[1].split(",")[5]))
+
+
+def test_lawset_names_refusals_and_notes(nominal: hy.Scenario, tmp_path: Path) -> None:
+    """The study laws: 'affine' is a scenario's own affine law (refused on a built-in one,
+    naming the field), two law files of one stem are refused, and a law file's note lists
+    exactly its unused keys that differ from the scenario (given, or the default)."""
+    from hyforce_mj.lawset import check_laws, unused, with_law
+
+    with pytest.raises(hy.InputError) as e:
+        with_law(nominal.raw, "affine", field="montecarlo.laws")
+    assert e.value.field == "montecarlo.laws" and "'hybrid'" in e.value.message
+    with pytest.raises(hy.InputError) as e:
+        check_laws(("a/x.toml", "b/x.toml"), "sweep.laws")
+    assert e.value.field == "sweep.laws"
+    with pytest.raises(hy.InputError) as e:
+        check_laws(("hybrid", "pid"), "basin.laws")
+    assert e.value.field == "basin.laws" and "'pid'" in e.value.message
+    doc = {"controller": {"law": "hybrid", "design": "auto", "fd": 9.0},
+           "environment": {"ke": 20.0, "be": 0.3}, "noise": {"force_std": 0.0},
+           "run": {"output_dt": 0.001, "duration": 3.0}, "initial": {"q": 1, "x1": -1.0}}
+    assert unused(nominal, doc, "f.toml") == (
+        "law file f.toml: only its [controller] and initial.q are used; not used (the study "
+        "scenario's values apply): environment.ke = 20.0 (scenario: 10.0)")
+    doc["environment"]["ke"] = 10
+    assert unused(nominal, doc, "f.toml") is None
+
+
+def test_laws_on_an_affine_scenario(tmp_path: Path) -> None:
+    """``hyforce laws`` on an affine scenario: its own law and the shipped affine laws by
+    default; the three-mode law (approach, land, force) ends in the band without bouncing
+    or detecting early."""
+    sc = hy.load(ROOT / "tests" / "data" / "softland.toml")
+    res = study(sc, LawsParams())
+    rows = {r["law"]: r for r in res.table}
+    assert list(rows) == ["affine", "impedance", "guarded", "spott"]
+    own = rows["affine"]
+    assert own["switches"] == 2 and own["bounces"] == 0 and own["false_detections"] == 0
+    assert own["t_band"] is not None and own["impact_velocity"] == pytest.approx(5.0, rel=1e-3)

@@ -14,7 +14,10 @@ import hyforce_mj as hy
 from hyforce_mj.cli import main
 from hyforce_mj.montecarlo import MCTask, one_run, run_seed
 
-NOMINAL = Path(__file__).resolve().parents[1] / "scenarios" / "paper_nominal.toml"
+ROOT = Path(__file__).resolve().parents[1]
+NOMINAL = ROOT / "scenarios" / "paper_nominal.toml"
+AFFINE_HC = ROOT / "scenarios" / "affine_hybrid.toml"  # the paper's Hc written as affine data
+SOFTLAND = ROOT / "tests" / "data" / "softland.toml"  # a three-mode law: approach, land, force
 RUNS = 8
 
 
@@ -162,3 +165,72 @@ def test_time_rms_counts_time_not_rows() -> None:
     # by hand: e = 0, 1 at t = 0, 2: sqrt(((0 + 1)/2 * 2) / 2)
     assert time_rms(np.array([0.0, 2.0]), np.array([0.0, 1.0])) == pytest.approx(math.sqrt(0.5))
     assert math.isnan(time_rms(np.array([]), np.array([])))
+
+
+def test_affine_encoding_of_hc_gives_the_builtin_rows(sc):
+    """The paper's Hc as affine data, as a law file beside the built-in law and as the study
+    scenario itself (its own law by default): the same rows, run by run the same switches
+    and false detections, noise-free and at sigma = 1 N (where Hc switches and detects in
+    free flight)."""
+    short = sc.with_values(run={"duration": 3.0})
+    params = hy.MCParams(sigma=(0.0, 1.0), runs=3, laws=("hybrid", str(AFFINE_HC)), seed=3)
+    both = hy.montecarlo(short, params, workers=1)
+    own = hy.montecarlo(hy.load(AFFINE_HC).with_values(run={"duration": 3.0}),
+                        hy.MCParams(sigma=(0.0, 1.0), runs=3, seed=3), workers=1)
+    rows = {(r["law"], r["sigma"]): r for r in both.rows + own.rows}
+    assert set(rows) == {(law, s) for law in ("hybrid", "affine_hybrid", "affine")
+                         for s in (0.0, 1.0)}
+    for sigma in (0.0, 1.0):
+        ref = {k: v for k, v in rows[("hybrid", sigma)].items() if k != "law"}
+        for law in ("affine_hybrid", "affine"):
+            assert {k: v for k, v in rows[(law, sigma)].items() if k != "law"} == ref
+    assert rows[("hybrid", 0.0)]["switches_max"] == 1
+    assert rows[("hybrid", 1.0)]["switches_mean"] > 2
+    assert rows[("hybrid", 1.0)]["false_detections_mean"] > 0
+    # of the file's other sections only its 10 s duration differs from the study's 3 s
+    assert both.meta["notes"] == [f"law file {AFFINE_HC}: only its [controller] and initial.q "
+                                  "are used; not used (the study scenario's values apply): "
+                                  "run.duration = 10.0 (scenario: 3.0)"]
+
+
+def test_three_mode_law_closed_form_end():
+    """A three-mode law (start mode named "approach", force mode index 2): noise-free it
+    switches approach -> land -> force, detects nothing early, never bounces and ends at
+    the force loop's equilibrium x1 = fd/ke = 0.5 mm, fc = fd = 5 N, in its force mode."""
+    res = hy.montecarlo(SOFTLAND, hy.MCParams(sigma=(0.0,), runs=1), workers=1)
+    (row,) = res.rows
+    assert row["law"] == "affine" and row["switches_max"] == 2
+    assert row["false_detections_mean"] == 0 and row["bounce_rate"] == 0
+    assert row["final_x1_mean"] == pytest.approx(0.5, abs=1e-9)
+    assert row["final_fc_mean"] == pytest.approx(5.0, abs=1e-8)
+    assert row["final_q1_rate"] == 1.0  # ends in mode 2, "force"
+
+
+def test_cli_affine_laws_notes_and_refusals(tmp_path, capsys):
+    """The CLI on an affine scenario (exit 0), a law file in --laws with its unused sections
+    noted (.md, .json, printed), a changed law file refusing the old journal, and a bad law
+    file refused in one line naming its field."""
+    assert main(["montecarlo", str(SOFTLAND), "--sigma", "0", "--runs", "1",
+                 "--out", str(tmp_path / "own")]) == 0
+    capsys.readouterr()
+    law = tmp_path / "soft.toml"
+    law.write_text(SOFTLAND.read_text().replace("ke = 10.0", "ke = 20.0"))
+    short = tmp_path / "nominal.toml"
+    short.write_text(NOMINAL.read_text().replace("duration = 10.0", "duration = 2.0"))
+    out = tmp_path / "mixed"
+    cmd = ["montecarlo", str(short), "--sigma", "0.5", "--runs", "1", "--laws",
+           f"hybrid,{law}", "--out", str(out)]
+    assert main(cmd) == 0
+    text = capsys.readouterr().out
+    note = "environment.ke = 20.0 (scenario: 10.0)"
+    assert note in text and note in (out / "montecarlo.md").read_text()
+    meta = json.loads((out / "montecarlo.json").read_text())
+    assert [r["law"] for r in meta["rows"]] == ["hybrid", "soft"] and note in meta["notes"][0]
+    law.write_text(law.read_text().replace("const = -1.0", "const = -1.5"))
+    assert main(cmd) == 2
+    assert "--out" in capsys.readouterr().err
+    law.write_text(SOFTLAND.read_text().replace("x2 = -20.0, const = 100.0", "x2 = nan"))
+    assert main(cmd[:-1] + [str(tmp_path / "bad")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [f"hyforce: error: controller.mode[0].u.x2: must be finite, got nan (in the "
+                   f"law file {law})"]

@@ -163,12 +163,77 @@ def test_different_command_in_same_dir_is_refused(sc, reference):
     assert (reference / "journal.jsonl").read_bytes() == before
 
 
-def test_manual_design_is_refused(sc, tmp_path):
+AFFINE_HC = ROOT / "scenarios" / "affine_hybrid.toml"  # the paper's Hc written as affine data
+SOFTLAND = ROOT / "tests" / "data" / "softland.toml"  # a three-mode law: approach, land, force
+
+
+def _manual_hc(sc: hy.Scenario) -> hy.Scenario:
+    """The nominal Hc with its gains given (design = "manual"): a fixed law over ke."""
     raw = copy.deepcopy(sc.raw)
-    raw["controller"].update(design="manual", kf=40.0, x1d=1.6, gamma2=2.0)
-    with pytest.raises(hy.InputError) as e:
-        hy.sweep(hy.from_dict(raw), hy.SweepParams(ke=(10.0,)), tmp_path)
-    assert e.value.field == "controller.design"
+    d = sc.design
+    raw["controller"].update(design="manual", kf=d.kf, x1d=d.x1d, gamma1=d.gamma1,
+                             gamma2=d.gamma2)
+    return hy.from_dict(raw, name="manual_hc")
+
+
+def test_a_fixed_law_over_ke(sc, tmp_path):
+    """A manual-design Hc and its affine encoding (scenarios/affine_hybrid.toml, its own law
+    by default) keep their gains at every ke: the same boundaries, each checked by
+    independent runs (no bounce from x0, a bounce from the nearest bouncing start), empty
+    design columns, an x0 column per law and no design column in table.md."""
+    p = hy.SweepParams(ke=(5.0, 10.0))
+    man = hy.sweep(_manual_hc(sc), p, tmp_path / "manual", workers=1)
+    aff = hy.sweep(hy.load(AFFINE_HC), p, tmp_path / "affine", workers=1)
+    assert [c["law"] for c in man.cases] == ["hybrid"] * 2
+    assert [c["law"] for c in aff.cases] == ["affine"] * 2
+    for a, b in zip(man.cases, aff.cases, strict=True):
+        assert (a["ke"], a["status"], a["x0"], a["x_bounce"], a["runs"]) == \
+            (b["ke"], b["status"], b["x0"], b["x_bounce"], b["runs"])
+        assert a["status"] == "bisected" and a["x1d"] is None and a["kf"] is None
+        s = hy.load(AFFINE_HC).with_values(environment={"ke": a["ke"]})
+        near = hy.run(s.with_values(initial={"x1": a["x0"]})).metrics
+        assert near.contacts == 1 and near.bounces == 0
+        assert hy.run(s.with_values(initial={"x1": a["x_bounce"]})).metrics.bounces > 0
+    # the gains are the ke = 10 design's: at ke = 10 the settled test is the certificate
+    assert next(c for c in aff.cases if c["ke"] == 10.0)["settling"].startswith("certified")
+    rows = list(csv.DictReader((tmp_path / "affine" / "table.csv").open()))
+    assert [r["x0_affine_status"] for r in rows] == ["ok", "ok"]
+    assert all(r["kf"] == r["x1d"] == r["x0_hybrid"] == "" for r in rows)
+    assert float(rows[1]["x0_affine"]) == aff.cases[0]["x0"]  # ke 10 (cases in key order)
+    md = (tmp_path / "affine" / "table.md").read_text()
+    assert md.startswith("| ke | x0 affine [mm] |\n|---|---|\n| 5 | ")
+    assert "x1d" not in md.split("\n\n")[0]
+
+
+def test_the_redesign_note_names_the_replaced_given_values(sc, reference):
+    """paper_nominal gives gamma1 = 0.61 N; the per-ke design replaces it: table.json and
+    table.md say so, with the design's own values (design() at each ke, gamma1 mid-range)."""
+    meta = json.loads((reference / "table.json").read_text())
+    (note,) = meta["notes"]
+    assert note.startswith("design = 'auto': the per-ke re-design replaced the scenario's "
+                           "given gamma1 = 0.61 N by ")
+    for ke in KE_SMALL:
+        g1 = sc.with_values(environment={"ke": ke}, controller={"gamma1": None}).design.gamma1
+        assert f"{g1:.4g} at ke = {ke:g}" in note
+    assert f"Note: {note}." in (reference / "table.md").read_text()
+
+
+def test_cli_sweeps_affine_laws(tmp_path, capsys):
+    """``hyforce sweep`` on an affine scenario (exit 0, no design re-run) and with a law file
+    beside the re-designed laws: its columns, and the notes printed."""
+    assert main(["sweep", str(SOFTLAND), "--ke", "5,10", "--out", str(tmp_path / "s")]) == 0
+    assert "1 laws" in capsys.readouterr().out
+    rows = list(csv.DictReader((tmp_path / "s" / "table.csv").open()))
+    assert [r["x0_affine_status"] for r in rows] == ["beyond_cap"] * 2  # 5 mm/s: no bounce
+    short = tmp_path / "nominal.toml"
+    short.write_text(NOMINAL.read_text().replace("duration = 10.0", "duration = 3.0"))
+    assert main(["sweep", str(short), "--ke", "10", "--laws", f"hybrid,{AFFINE_HC}",
+                 "--out", str(tmp_path / "m")]) == 0
+    text = capsys.readouterr().out
+    assert "sweep: note: design = 'auto'" in text and "run.duration = 10.0" in text
+    (row,) = csv.DictReader((tmp_path / "m" / "table.csv").open())
+    assert row["x0_affine_hybrid_status"] == "ok" and float(row["kf"]) == pytest.approx(40.04,
+                                                                                          abs=0.01)
 
 
 def test_cli_parser():
