@@ -316,8 +316,13 @@ def test_resumes_a_journal_of_the_previous_version(tmp_path):
     sc = hy.load(tmp_path / "paper_nominal.toml")
     res = hy.sweep(sc, hy.SweepParams(ke=(1.0, 50.0)), tmp_path, workers=1)
     assert res.computed == 0
-    assert (tmp_path / "table.md").read_bytes() == (OLD / "table.md").read_bytes()
     new_json = json.loads((tmp_path / "table.json").read_text())
+    # the old tables and, since the re-design is noted, the note of the given gamma1 = 0.61
+    (note,) = new_json.pop("notes")
+    assert note.startswith("design = 'auto': the per-ke re-design replaced the scenario's "
+                           "given gamma1 = 0.61 N by ")
+    assert (tmp_path / "table.md").read_text() == (OLD / "table.md").read_text() + \
+        f"\nNote: {note}.\n"
     assert new_json.pop("x0_status") == X0_STATUS
     assert new_json == json.loads((OLD / "table.json").read_text())
     with open(OLD / "table.csv", newline="") as fh:
