@@ -64,8 +64,7 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     p.add_argument("--laws", type=laws_list, default=LAWS,
                    help="comma list of laws: hybrid, discontinuous, threshold, impedance, "
                         "guarded, spott, affine (the scenario's own affine law) or .toml law "
-                        "files; default the three built-in laws, or affine on an affine "
-                        "scenario")
+                        "files; an affine scenario runs affine unless other laws are given")
     p.add_argument("--duration", type=number("duration", positive=True), default=None,
                    help="run length [s] (default: the scenario's run.duration)")
     p.add_argument("--no-early-stop", action="store_true",

@@ -46,7 +46,7 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     p.add_argument("--laws", type=laws_list, default=LAWS_DEFAULT,
                    help=f"comma list of laws: {', '.join(LAW_NAMES)}, {OWN} (the scenario's "
                         "own affine law) or .toml law files (their [controller] and initial.q); "
-                        f"default {','.join(LAWS_DEFAULT)}, or {OWN} on an affine scenario")
+                        f"an affine scenario runs {OWN} unless other laws are given")
     p.add_argument("--seed", type=integer("seed", minimum=0), default=None,
                    help="base seed (default: the scenario's noise.seed)")
     p.add_argument("--ke", type=value_or_range("ke"), default=None,
