@@ -35,7 +35,7 @@ from __future__ import annotations
 import copy
 import math
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, fields, replace
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -69,13 +69,17 @@ AGG_COLUMNS = ("law", "sigma", "runs", "bounce_rate", "switches_mean", "switches
                "final_fc_std", "final_q1_rate", "failed")
 
 
+#: the laws of a Monte Carlo by default (on an affine scenario: its own, ``lawset.OWN``)
+DEFAULT_LAWS: tuple[str, ...] = ("hybrid", "threshold")
+
+
 @dataclass(frozen=True)
 class MCParams:
     """Result-affecting parameters (journaled)."""
 
     sigma: tuple[float, ...]  #: force noise std [N]
     runs: int
-    laws: tuple[str, ...] = ("hybrid", "threshold")
+    laws: tuple[str, ...] = DEFAULT_LAWS
     seed: int = 0  #: base seed
     sample_time: float = 1e-3  #: sensor period [s]
     plant: str | None = None
@@ -123,10 +127,6 @@ class MCParams:
             v = getattr(self, name)
             if v is not None:
                 object.__setattr__(self, name, check_range(f"montecarlo.{name}", v, InputError))
-
-
-DEFAULT_LAWS: tuple[str, ...] = next(f.default for f in fields(MCParams)
-                                     if f.name == "laws")  # type: ignore[assignment]
 
 
 @dataclass(frozen=True)
