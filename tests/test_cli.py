@@ -45,10 +45,45 @@ def test_debug_after_the_verb(tmp_path: Path, capsys: pytest.CaptureFixture[str]
     assert main(["run", str(bad)]) == 2  # without --debug: one line
     assert capsys.readouterr().err.count("\n") == 1
     for argv in (["run", str(bad), "--debug"], ["--debug", "run", str(bad)]):
-        with pytest.raises(hy.ScenarioError) as e:  # the traceback, not a usage error
-            main(argv)
-        assert e.value.field == "environment.ke"
+        assert main(argv) == 2  # the same exit code with the traceback
+        err = capsys.readouterr().err
+        assert err.startswith("Traceback (most recent call last):")
+        assert "hyforce_mj.errors.ScenarioError: environment.ke: " in err
+        assert err.splitlines()[-1].startswith("hyforce: error: environment.ke: ")
     assert main(["run", str(NOMINAL), "--out", str(tmp_path / "o"), "--debug"]) == 0
+
+
+@pytest.mark.parametrize("debug", [[], ["--debug"]], ids=["plain", "debug"])
+def test_exit_code_does_not_depend_on_debug(tmp_path: Path, debug: list[str]) -> None:
+    """A missing scenario file: exit 2 with or without --debug (which adds the traceback)."""
+    missing = [sys.executable, "-m", "hyforce_mj.cli", "run", str(tmp_path / "missing.toml")]
+    r = subprocess.run(missing + debug, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2, r.stderr
+    assert r.stderr.splitlines()[-1].startswith(f"hyforce: error: {tmp_path / 'missing.toml'}: "
+                                                "no such file")
+    assert ("Traceback (most recent call last):" in r.stderr) == bool(debug)
+    assert main(["run", str(NOMINAL), "--out", str(tmp_path / "o"), *debug]) == 0
+
+
+@pytest.mark.parametrize("debug", [[], ["--debug"]], ids=["plain", "debug"])
+def test_closed_stdout_ends_quietly(tmp_path: Path, debug: list[str]) -> None:
+    """``hyforce run ... --json | head`` with the reader gone before the JSON is written:
+    exit 141 (128 + SIGPIPE), nothing on stderr (the traceback only with --debug), the
+    results still written."""
+    out = tmp_path / "o"
+    p = subprocess.Popen([sys.executable, "-m", "hyforce_mj.cli", "run", str(NOMINAL),
+                          "--json", "--out", str(out), *debug],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    assert p.stdout is not None and p.stderr is not None
+    p.stdout.close()  # the reader is gone before anything is printed
+    err = p.stderr.read()
+    assert p.wait(timeout=120) == 141, err
+    if debug:
+        assert err.startswith("Traceback") and err.rstrip().endswith(
+            "BrokenPipeError: [Errno 32] Broken pipe"), err
+    else:
+        assert err == ""
+    assert (out / "summary.json").is_file()
 
 
 def _help(name: str) -> str:

@@ -4,8 +4,12 @@ One module per verb (``NAME``, ``SUMMARY``, ``EXAMPLE``, ``add_parser``, ``cmd``
 ``FLAGS``: the domain fields its errors may name, e.g. ``sweep.tol``, mapped to the flag the
 user typed, ``--tol``); shared converters and options in :mod:`hyforce_mj.cli.args`. Errors
 print one line on stderr naming the flag, the field or the cause; ``--debug`` (before or after
-the verb) shows the traceback instead. The command sets ``MUJOCO_GL=egl`` (offscreen
-rendering) and ``MPLBACKEND=Agg`` unless they are set: the library itself never does.
+the verb) prints the traceback before that line, with the same exit code. A closed stdout
+(``hyforce ... --json | head``) ends the command quietly with :data:`EXIT_PIPE` = 141
+(128 + SIGPIPE, what a shell reports for a Unix tool the signal ends, so ``set -o pipefail``
+treats it alike; nothing printed, the rest of the output discarded). The command sets
+``MUJOCO_GL=egl`` (offscreen rendering) and ``MPLBACKEND=Agg`` unless they are set: the
+library itself never does.
 """
 
 from __future__ import annotations
@@ -13,6 +17,7 @@ from __future__ import annotations
 import os
 import re
 import sys
+import traceback
 from collections.abc import Sequence
 from types import ModuleType
 
@@ -36,6 +41,7 @@ from . import (
 from .args import Parser, glue_ranges
 
 EXIT_OK, EXIT_INPUT, EXIT_RUN = 0, 2, 3
+EXIT_PIPE = 141  #: stdout closed early (128 + SIGPIPE): quiet, see the module docstring
 VERBS: tuple[ModuleType, ...] = (design, run, compare, calibrate, setup, sweep, montecarlo,
                                  basin, slide, video, figures, plot, laws)
 DESCRIPTION = "hybrid contact detection and force regulation testbed (units: N, mm, s)"
@@ -86,6 +92,33 @@ def _message(e: InputError, verb: str | None) -> str:
     return msg
 
 
+def _fail(debug: bool, code: int, line: str) -> int:
+    """Print the error's one ``line`` on stderr (after the traceback with ``--debug``) and
+    return ``code``: the exit code never depends on ``--debug``."""
+    if debug:
+        traceback.print_exc(file=sys.stderr)
+    print(line, file=sys.stderr)
+    return code
+
+
+def _closed_stdout(debug: bool) -> int:
+    """stdout's reader went away (``| head``): point stdout at /dev/null so nothing more
+    (nor the interpreter's final flush) fails on it, print nothing (the traceback with
+    ``--debug``), return :data:`EXIT_PIPE`."""
+    if debug:
+        try:
+            traceback.print_exc(file=sys.stderr)
+        except OSError:  # stderr went the same way
+            pass
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (OSError, ValueError):  # stdout has no file descriptor (a test's capture)
+        pass
+    return EXIT_PIPE
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     os.environ.setdefault("MUJOCO_GL", "egl")  # before anything imports mujoco
@@ -101,37 +134,27 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.version or verb is None:
             print(overview())
             # --version asked for it; a bare ``hyforce`` lacks the verb: a usage error
-            return EXIT_OK if args.version else EXIT_INPUT
-        return int(args.func(args))
+            code = EXIT_OK if args.version else EXIT_INPUT
+        else:
+            code = int(args.func(args))
+        sys.stdout.flush()  # a closed pipe shows here, not in the interpreter's exit
+        return code
+    except BrokenPipeError:
+        return _closed_stdout(debug)
     except InputError as e:
-        if debug:
-            raise
         field = _field(e, verb)
-        print(f"hyforce: error: {f'{field}: ' if field else ''}{_message(e, verb)}",
-              file=sys.stderr)
-        return EXIT_INPUT
+        return _fail(debug, EXIT_INPUT,
+                     f"hyforce: error: {f'{field}: ' if field else ''}{_message(e, verb)}")
     except RunError as e:
-        if debug:
-            raise
-        print(f"hyforce: run failed: {e}", file=sys.stderr)
-        return EXIT_RUN
+        return _fail(debug, EXIT_RUN, f"hyforce: run failed: {e}")
     except HyforceError as e:
-        if debug:
-            raise
-        print(f"hyforce: error: {e}", file=sys.stderr)
-        return EXIT_RUN
+        return _fail(debug, EXIT_RUN, f"hyforce: error: {e}")
     except OSError as e:  # a file the verb wrote or read: its path and the OS reason
-        if debug:
-            raise
         where = f"{e.filename}: " if e.filename else ""
-        print(f"hyforce: error: {where}{e.strerror or e}", file=sys.stderr)
-        return EXIT_RUN
+        return _fail(debug, EXIT_RUN, f"hyforce: error: {where}{e.strerror or e}")
     except Exception as e:  # noqa: BLE001 - never a traceback without --debug
-        if debug:
-            raise
-        print(f"hyforce: internal error: {type(e).__name__}: {e} (rerun with --debug for the "
-              "traceback)", file=sys.stderr)
-        return EXIT_RUN
+        return _fail(debug, EXIT_RUN, f"hyforce: internal error: {type(e).__name__}: {e} "
+                                      "(rerun with --debug for the traceback)")
     except KeyboardInterrupt:
         print("hyforce: interrupted", file=sys.stderr)
         return 130
