@@ -37,7 +37,7 @@ from typing import TYPE_CHECKING, Any
 from .affine import AffineController, AffineGuard, from_switched
 from .basin import BasinParams, BasinResult, basin
 from .budget import Estimate, LimitError, Limits
-from .compare import compare
+from .compare import CompareResult, compare
 from .contact import SurfaceStep
 from .control import (
     Controller,
@@ -71,7 +71,8 @@ if TYPE_CHECKING:
 
 __all__ = [
     "AffineController", "AffineGuard", "COLUMNS", "ArmConfig", "ArmMetrics", "BasinParams",
-    "BasinResult", "Calibration", "Controller", "Design", "DesignError", "DesignRequest",
+    "BasinResult", "Calibration", "CompareResult", "Controller", "Design", "DesignError",
+    "DesignRequest",
     "Discontinuous", "Estimate", "ForceLaw", "HybridHysteresis", "HyforceError", "InputError",
     "LimitError", "Limits", "MCParams", "Measurement", "Metrics", "MonteCarloResult",
     "OutputError", "PositionPD", "RobustDesign", "RunError", "RunResult", "SampledController",

@@ -107,7 +107,9 @@ class Estimate:
     """A job's cost: ``rows`` (all runs), ``bytes`` on disk [B] (0: not estimated),
     ``physics_steps`` (MuJoCo, all runs), ``runs``, ``frames``; the hints name the fields.
     ``run_rows``: the rows of the job's largest run (None: ``rows``, a single run), what
-    ``max_rows`` bounds."""
+    ``max_rows`` bounds. ``upper``: the most the job can cost when that is more (a sweep's
+    reruns of uncertified starts, up to 127x the simulated time): said by :meth:`describe`,
+    not checked against the limits (it would refuse jobs that take a fraction of it)."""
 
     rows: float
     bytes: float
@@ -120,6 +122,7 @@ class Estimate:
     frames_hint: Hint = Hint("video.duration", "shorten video.duration or lower video.fps")
     what: str = "run"
     run_rows: float | None = None
+    upper: Estimate | None = None
 
     @property
     def largest_run_rows(self) -> float:
@@ -130,13 +133,22 @@ class Estimate:
         """``k`` runs like this one (rows, bytes, steps and runs scale; not the largest run)."""
         return replace(self, rows=self.rows * k, bytes=self.bytes * k,
                        physics_steps=self.physics_steps * k, runs=self.runs * k,
-                       run_rows=self.largest_run_rows)
+                       run_rows=self.largest_run_rows,
+                       upper=None if self.upper is None else self.upper * k)
 
     def __add__(self, o: Estimate) -> Estimate:
+        upper = None
+        if self.upper is not None or o.upper is not None:
+            upper = self.most + o.most
         return replace(self, rows=self.rows + o.rows, bytes=self.bytes + o.bytes,
                        physics_steps=self.physics_steps + o.physics_steps,
                        runs=self.runs + o.runs, frames=self.frames + o.frames,
-                       run_rows=max(self.largest_run_rows, o.largest_run_rows))
+                       run_rows=max(self.largest_run_rows, o.largest_run_rows), upper=upper)
+
+    @property
+    def most(self) -> Estimate:
+        """``upper`` if there is one, else this estimate (without an ``upper``)."""
+        return self.upper if self.upper is not None else self
 
     def describe(self) -> str:
         """One line: ``1 run, 1.0e4 rows (~1.1 MB), 0 physics steps``."""
@@ -146,6 +158,10 @@ class Estimate:
         parts.append(f"{count(self.physics_steps)} physics steps")
         if self.frames:
             parts.append(f"{count(self.frames)} frames")
+        if self.upper is not None:
+            u = self.upper
+            parts[-1] += (f" (with reruns at most {count(u.runs)} runs, {count(u.rows)} rows, "
+                          f"{count(u.physics_steps)} physics steps)")
         return ", ".join(parts)
 
     @property
@@ -211,13 +227,13 @@ def row_bytes(t_chars: float) -> float:
 
 def estimate_run(sc: Any, plant: str | None = None, period: float | None = None,
                  sampled: bool | None = None, written: bool = True,
-                 output_dt: float | None = None) -> Estimate:
+                 output_dt: float | None = None, duration: float | None = None) -> Estimate:
     """The estimate of one run of the ``Scenario`` ``sc`` (as :func:`hyforce_mj.run.run`
     would run it: ``plant``, ``period`` [s]); ``sampled`` forces the sampled loop (an observed
     run); ``written``: trajectory.csv and the figures are written (``hyforce run``);
-    ``output_dt`` [s] replaces ``run.output_dt``."""
+    ``output_dt`` [s] replaces ``run.output_dt``, ``duration`` [s] ``run.duration``."""
     kind = plant or sc.plant.kind
-    duration = float(sc.run.duration)
+    duration = float(sc.run.duration if duration is None else duration)
     arm = kind == "arm"
     if sampled is None:
         sampled = arm or bool(period) or sc.noise.sample_time > 0

@@ -11,20 +11,66 @@ the unilateral law too. Metrics (public JSON keys)::
                           change and switch of either plant
     switches, bounces     {"reduced": n, "arm": n}
     switch_time_diff_max  max |t_switch_arm - t_switch_red| [s] (pairwise, equal counts)
+
+:func:`compare` returns a :class:`CompareResult` (these keys as attributes; ``to_dict()`` is
+the JSON of ``hyforce compare --json``).
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from .budget import Limits
 from .run import RunResult, run
 from .scenario import Scenario, as_scenario
 
 EVENT_WINDOW = 5e-3  #: s, half-width of the windows excluded from the force error
+
+
+@dataclass(frozen=True)
+class CompareResult:
+    """The agreement of one scenario's arm and reduced runs (the module docstring's metrics).
+    Pairs are ``{"reduced": ..., "arm": ...}``; lengths in mm, forces in N, times in s.
+    ``res["max_dx_rel"]`` (dict-style access) is kept for scripts written when
+    :func:`compare` returned a dict; :meth:`to_dict` is that dict, key for key."""
+
+    scenario: str
+    ke: float  #: true stiffness [N/mm]
+    fd: float  #: desired force [N]
+    sample_time: float  #: the arm's control period, both runs' sampling [s]
+    samples: int  #: sampling instants compared
+    max_dx: float | None  #: max |x1_arm - x1_red| [mm] (None: no common instant)
+    max_dx_rel: float | None  #: max_dx / (fd/ke)
+    force_err: float  #: max |fc_arm - fc_red| outside the event windows [N]
+    force_err_rel: float  #: force_err / fd
+    event_window: float  #: half-width of the windows excluded around events [s]
+    switches: dict[str, int]
+    bounces: dict[str, int]
+    contacts: dict[str, int]
+    switch_times: dict[str, list[float]]  #: [s]
+    switch_time_diff_max: float | None  #: [s] (None: the switch counts differ)
+    impact_velocity: dict[str, float | None]  #: [mm/s]
+    termination: dict[str, str]
+    plant_mass: float  #: the reduced twin's mass, the arm's natural mass [N*s^2/mm]
+    arm: dict[str, Any]  #: the arm's own metrics (``ArmMetrics.to_dict()``; {} if none)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON object of ``hyforce compare --json`` (the keys in this order)."""
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+    def __getitem__(self, key: str) -> Any:
+        """``res[key]``: kept for compatibility with the dict ``compare`` returned before."""
+        if not isinstance(key, str) or key not in self.__dataclass_fields__:
+            raise KeyError(key)
+        return getattr(self, key)
+
+    def __contains__(self, key: object) -> bool:
+        return isinstance(key, str) and key in self.__dataclass_fields__
 
 
 def arm_scenario(sc: Scenario) -> Scenario:
@@ -33,19 +79,21 @@ def arm_scenario(sc: Scenario) -> Scenario:
 
 
 def compare(scenario: Scenario | str | Path, duration: float | None = None,
-            window: float = EVENT_WINDOW, progress: Callable[[float], None] | None = None
-            ) -> dict[str, Any]:
+            window: float = EVENT_WINDOW, progress: Callable[[float], None] | None = None,
+            *, limits: Limits | None = None) -> CompareResult:
     """Run the scenario (``duration`` [s]: override ``run.duration``) on the arm and on the
     reduced plant; return the agreement metrics (the JSON keys above). ``progress`` is
-    called with the fraction done (the arm run counts 0.8, the reduced one 0.2)."""
+    called with the fraction done (the arm run counts 0.8, the reduced one 0.2). Each run
+    is refused above ``limits`` (default ``budget.Limits()``) before it starts, the arm's
+    first: the reduced twin has the same rows (the same period) and no physics steps."""
     sc = arm_scenario(as_scenario(scenario))
     if duration is not None:
         sc = sc.with_values(run={"duration": duration})
-    arm = run(sc, plant="arm", progress=_scaled(progress, 0.0, 0.8))
+    arm = run(sc, plant="arm", progress=_scaled(progress, 0.0, 0.8), limits=limits)
     m = arm.arm.plant_mass if arm.arm is not None else sc.plant.mass
     red_sc = sc if abs(m - sc.plant.mass) <= 1e-12 * m else sc.with_values(plant={"mass": m})
     red = run(red_sc, plant="reduced", period=arm.sample_time,
-              progress=_scaled(progress, 0.8, 0.2))
+              progress=_scaled(progress, 0.8, 0.2), limits=limits)
     if progress is not None:
         progress(1.0)
     return agreement(red, arm, window)
@@ -67,7 +115,7 @@ def _on_grid(data: np.ndarray, period: float) -> tuple[np.ndarray, np.ndarray]:
     return k[last], data[last]
 
 
-def agreement(red: RunResult, arm: RunResult, window: float = EVENT_WINDOW) -> dict[str, Any]:
+def agreement(red: RunResult, arm: RunResult, window: float = EVENT_WINDOW) -> CompareResult:
     """Metrics of two runs sampled at the same period, aligned by sampling instant (the
     jumps of either run add rows at different instants, so rows are not paired by index)."""
     sc = red.scenario
@@ -91,7 +139,7 @@ def agreement(red: RunResult, arm: RunResult, window: float = EVENT_WINDOW) -> d
     sa, sr = arm.metrics, red.metrics
     ta, tr = list(sa.switch_times), list(sr.switch_times)
     tdiff = max((abs(x - y) for x, y in zip(ta, tr, strict=False)), default=0.0)
-    return {
+    return CompareResult(**{
         "scenario": sc.name,
         "ke": ke,
         "fd": fd,
@@ -111,4 +159,4 @@ def agreement(red: RunResult, arm: RunResult, window: float = EVENT_WINDOW) -> d
         "termination": {"reduced": sr.termination, "arm": sa.termination},
         "plant_mass": red.scenario.plant.mass,
         "arm": arm.arm.to_dict() if arm.arm is not None else {},
-    }
+    })

@@ -192,26 +192,82 @@ def die_with_parent(parent: int) -> None:
     threading.Thread(target=watch, name="hyforce-parent-watch", daemon=True).start()
 
 
+_TICKS: Any = None  #: a shared double while a study's bar is shown: parts of cases done
+_ticked = 0.0  #: what this process added to _TICKS (a case's own share, see ``tick``)
+TICK_PERIOD = 0.5  #: s between the bar's redraws from the running cases' ticks
+
+
+def tick(cases: float) -> None:
+    """A running case says ``cases`` (a fraction of one case) more of it is done, e.g. a
+    sweep's run of D simulated seconds: ``D / (its bound of runs * D0)``. The study's bar
+    advances by it while the case runs (this process, a forked pool worker; nothing from a
+    spawned or Dask worker), and by the rest of the case when it ends. A no-op without a bar."""
+    global _ticked
+    if _TICKS is not None:
+        with _TICKS.get_lock():
+            _TICKS.value += cases
+        _ticked += cases
+
+
+def _with_ticks(fn: Callable[[T], Any], task: T) -> tuple[tuple[str, Any], float]:
+    """``(encoded(fn, task), the ticks it added)``, where the task ran."""
+    before = _ticked
+    out = encoded(fn, task)
+    return out, _ticked - before
+
+
 def run_journaled(fn: Callable[[T], R], todo: Sequence[T], keys: Sequence[str], jr: Journal,
                   workers: int | None, scheduler: str | None, what: str, unit: str,
                   total: int, progress: bool) -> float:
     """Run ``todo`` (``fn`` per task), record each result in ``jr`` under its key as it
-    finishes, with a tqdm bar on stderr; returns the elapsed seconds. A worker's failure is
-    a ``RunError`` (the journal keeps what finished); input and output errors pass through."""
+    finishes, with a tqdm bar on stderr; returns the elapsed seconds. The bar counts cases,
+    with the parts the running ones report (:func:`tick`) redrawn every ``TICK_PERIOD``; it
+    never goes back (a case past its share stalls it until the case ends). A worker's
+    failure is a ``RunError`` (the journal keeps what finished); input and output errors
+    pass through."""
+    global _TICKS
     from tqdm import tqdm
 
     bar = tqdm(total=total, initial=total - len(todo), desc=what, unit=unit, file=sys.stderr,
                disable=not progress)
+    base = float(total - len(todo))  # cases done, less the ticks they reported
+    lock, stop = threading.Lock(), threading.Event()
+
+    def show() -> None:
+        if not progress:
+            return
+        with lock:
+            n = min(float(total), base + (_TICKS.value if _TICKS is not None else 0.0))
+            if n > bar.n:
+                bar.n = round(n, 2)
+                bar.refresh()
+
+    def redraw() -> None:
+        while not stop.wait(TICK_PERIOD):
+            show()
+
+    watcher = None
+    if progress and todo:  # before the pool forks: its workers inherit the shared value
+        _TICKS = get_context(_start_method()).Value("d", 0.0)
+        watcher = threading.Thread(target=redraw, name="hyforce-bar", daemon=True)
+        watcher.start()
     t0 = time.perf_counter()
     try:
-        for i, (text, rec) in run_tasks(partial(encoded, fn), todo, workers, scheduler, what):
+        for i, ((text, rec), part) in run_tasks(partial(_with_ticks, fn), todo, workers,
+                                                 scheduler, what):
             jr.add_encoded(keys[i], text, rec)
-            bar.update()
+            with lock:
+                base += 1.0 - part
+            show()
     except (InputError, RunError, OutputError):
         raise
     except Exception as e:  # noqa: BLE001 - a worker failed; the journal keeps the rest
         raise RunError(f"{what} {unit} failed: {type(e).__name__}: {e}") from e
     finally:
+        stop.set()
+        if watcher is not None:
+            watcher.join()
+        _TICKS = None
         bar.close()
     return time.perf_counter() - t0
 

@@ -32,6 +32,7 @@ from typing import Any
 import numpy as np
 
 from .arm.sliding import DEFINITIONS, samples
+from .budget import NO_LIMITS, Estimate, Hint, Limits, estimate_run, estimate_study
 from .compare import agreement, arm_scenario
 from .errors import InputError, RunError
 from .results import atomic_dir, dumps, versions
@@ -187,7 +188,8 @@ def row(case: Case, res: RunResult, red: RunResult, twin: RunResult | None,
     return out
 
 
-def run_case(sc: Scenario, case: Case, duration: float) -> tuple[RunResult, np.ndarray]:
+def run_case(sc: Scenario, case: Case, duration: float, limits: Limits | None = None
+             ) -> tuple[RunResult, np.ndarray]:
     """One case on the arm: the run and its tangential log ``(n, 5)``: t [s], the tip centre
     (t1, t2) and its reference (t1, t2) [mm] in the plate frame from the held point."""
     box: list[Any] = []  # the run's plant (the observer sees it), for its task log
@@ -196,7 +198,7 @@ def run_case(sc: Scenario, case: Case, duration: float) -> tuple[RunResult, np.n
         if not box:
             box.append(plant)
 
-    res = run(case_scenario(sc, case, duration), plant_kind="arm", observer=grab)
+    res = run(case_scenario(sc, case, duration), plant_kind="arm", observer=grab, limits=limits)
     if res.solution.failed:
         raise RunError(f"slide case {case.label}: {res.solution.message}")
     lg, mo = box[0].task_log(), box[0].motion
@@ -220,21 +222,37 @@ class Study:
                 "versions": versions()}
 
 
+def estimate(sc: Scenario, todo: list[Case], duration: float) -> Estimate:
+    """The study's cost (``budget.estimate_run`` of each arm case at ``duration`` [s] and of
+    the reduced twin at the control period): rows (its largest run's bound by ``max_rows``),
+    the arm's physics steps, runs; what it writes (tables, figures) is not counted."""
+    total = estimate_run(sc.with_values(run={"duration": duration}), "reduced",
+                         sc.arm.control_period, written=False)
+    for case in todo:
+        total = total + estimate_run(case_scenario(sc, case, duration), "arm", written=False)
+    return estimate_study(total, Hint("slide.speeds", "give fewer slide.speeds or slide.mu"),
+                          "slide")
+
+
 def study(sc: Scenario, speeds: tuple[float, ...] = (20.0, 50.0),
           mus: tuple[float, ...] = (0.2, 0.5), default_rows: bool = False,
-          progress: Callable[[str], None] | None = None) -> Study:
-    """Run the study (see the module docstring); ``progress`` gets each case's label."""
+          progress: Callable[[str], None] | None = None, *,
+          limits: Limits | None = None) -> Study:
+    """Run the study (see the module docstring); ``progress`` gets each case's label. Its
+    total (:func:`estimate`) is refused above ``limits`` (default ``budget.Limits()``) before
+    the first arm run (``LimitError``, exit 2)."""
     sc = _check(sc, tuple(speeds), tuple(mus))
     duration = duration_for(sc, tuple(speeds))
+    todo = cases(tuple(speeds), tuple(mus), default_rows)
     base = sc.with_values(run={"duration": duration})
-    red = run(base, plant_kind="reduced", period=sc.arm.control_period)
+    estimate(sc, todo, duration).check(limits)
+    red = run(base, plant_kind="reduced", period=sc.arm.control_period, limits=NO_LIMITS)
     runs: dict[Case, RunResult] = {}
     logs: dict[str, np.ndarray] = {}
-    todo = cases(tuple(speeds), tuple(mus), default_rows)
     for case in todo:
         if progress is not None:
             progress(case.label)
-        runs[case], logs[case.label] = run_case(sc, case, duration)
+        runs[case], logs[case.label] = run_case(sc, case, duration, NO_LIMITS)  # total checked
     rows = []
     for case in todo:
         res = runs[case]

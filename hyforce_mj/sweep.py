@@ -31,16 +31,15 @@ from __future__ import annotations
 import copy
 import math
 from collections.abc import Callable
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
+from . import certificate
 from .budget import NO_LIMITS, Estimate, Hint, Limits, estimate_run, estimate_study, sweep_runs_bound
 from .budget import limits as make_limits
 from .errors import InputError
-from .executor import StudyResult, fingerprint, run_study
+from .executor import StudyResult, fingerprint, run_study, tick
 from .run import PLANTS, run
 from .scenario import Scenario, as_scenario, from_dict
 from .table import Table
@@ -144,28 +143,26 @@ def case_scenario(raw: dict[str, Any], ke: float, law: str) -> Scenario:
 
 
 def certified(sc: Scenario, m: Metrics) -> bool:
-    """True if the final state lies in a level set of V_F from which no bounce can follow."""
-    d, c = sc.design, sc.controller
-    if d is None or m.final_mode != 1:
-        return False
-    mass = d.mass
-    P = np.asarray(d.P)
-    n = np.array([d.ke, d.be]) / mass
-    z = np.array([m.final_position - d.x1F, m.final_velocity])
-    g = {"hybrid": c.gamma1, "threshold": c.gamma}.get(c.law)
-    r_cert = d.r_max
-    if g is not None:
-        r_cert = min(r_cert, ((d.fd - float(g)) / mass) ** 2 / float(n @ np.linalg.solve(P, n)))
-    return bool(float(z @ P @ z) < 0.5 * r_cert)
+    """True if the final state lies in a level set of V_F from which no bounce can follow:
+    ``certificate.for_scenario`` (the law's gains on the **true** surface, environment.ke,
+    be; under a model mismatch not the design's), q = 1 and V_F < r_cert/2. False when
+    there is no certificate (kf outside Lemma 5.1's interval for the true surface, a
+    threshold at or above fd, noisy measurement)."""
+    cert = certificate.for_scenario(sc)
+    return cert is not None and cert.holds(m.final_position, m.final_velocity, m.final_mode)
 
 
-def classify(sc: Scenario, x1: float, plant: str | None) -> dict[str, Any]:
-    """Run from (x1, 0), q = 0; extend the duration until certified. ``clean`` = no bounce."""
+def classify(sc: Scenario, x1: float, plant: str | None,
+             done: Callable[[float], None] | None = None) -> dict[str, Any]:
+    """Run from (x1, 0), q = 0; extend the duration until certified. ``clean`` = no bounce.
+    ``done(seconds)`` after each run: its simulated time [s]."""
     dur = sc.run.duration
     for _ in range(MAX_DOUBLINGS + 1):
         s = sc.with_values(initial={"x1": float(x1), "x2": 0.0, "q": 0},
                            run={"duration": dur, "output_dt": dur / 200})
         m = run(s, plant=plant, limits=NO_LIMITS).metrics  # the sweep's total was checked
+        if done is not None:
+            done(dur)
         ok_end = m.termination == "time"
         if m.bounces > 0 or not ok_end or certified(s, m):
             break
@@ -181,10 +178,16 @@ def boundary(case: Case) -> dict[str, Any]:
     p = case.params
     sc = case_scenario(case.raw, case.ke, case.law)
     runs: list[dict[str, Any]] = []
+    # the progress bar: a case of its bound of runs at the scenario's duration counts 1
+    share = 1.0 / (sweep_runs_bound(p.start, p.cap, p.tol, p.rtol, len(INSIDE) + len(OUTSIDE))
+                   * sc.run.duration)
+
+    def done(seconds: float) -> None:
+        tick(seconds * share)
 
     def clean(x: float) -> bool:
         try:
-            o = classify(sc, x, p.plant)
+            o = classify(sc, x, p.plant, done)
         except InputError as e:  # the arm cannot be placed that far from its plate
             if e.field in UNREACHABLE:
                 raise _Unreachable from None
@@ -194,7 +197,7 @@ def boundary(case: Case) -> dict[str, Any]:
 
     def check(x: float, expect: bool) -> list[dict[str, Any]]:
         try:
-            return [dict(classify(sc, x, p.plant), expect_clean=expect)]
+            return [dict(classify(sc, x, p.plant, done), expect_clean=expect)]
         except InputError as e:
             if e.field in UNREACHABLE:
                 return []
@@ -347,9 +350,12 @@ class SweepResult(StudyResult):
 
 def estimate(scenario: Scenario, params: SweepParams) -> Estimate:
     """The sweep's cost, bounded before it starts: per (ke, law) at most
-    ``budget.sweep_runs_bound`` runs of the scenario's duration from ``-start`` (rows on the
-    200-step output grid, or the sampled loop's; the arm's physics steps). A run not certified
-    settled is repeated at up to 2**MAX_DOUBLINGS times the duration (not counted)."""
+    ``budget.sweep_runs_bound`` runs of the scenario's duration D from ``-start`` (rows on the
+    200-step output grid, or the sampled loop's; the arm's physics steps): what the limits
+    check. A run not certified settled is repeated at 2D, 4D, ... up to 2**MAX_DOUBLINGS D;
+    ``upper`` counts every start with all of them (7 runs, 127 D simulated each), the most
+    the sweep can cost, where most starts are certified (or bounce) at D: said, not checked
+    (the arm's Table I, ~1 min, would be refused by max_steps at 1.3e9 physics steps)."""
     bound = sweep_runs_bound(params.start, params.cap, params.tol, params.rtol,
                              len(INSIDE) + len(OUTSIDE))
     raw = scenario.raw
@@ -357,9 +363,11 @@ def estimate(scenario: Scenario, params: SweepParams) -> Estimate:
     for ke in params.ke:
         for law in params.laws:
             sc = case_scenario(raw, ke, law)
-            one = estimate_run(sc, params.plant, written=False,
-                               output_dt=sc.run.duration / 200)
-            total = one * bound if total is None else total + one * bound
+            durations = [sc.run.duration * 2 ** k for k in range(MAX_DOUBLINGS + 1)]
+            ladder = [estimate_run(sc, params.plant, written=False, output_dt=d / 200,
+                                   duration=d) for d in durations]
+            one = replace(ladder[0], upper=sum(ladder[1:], ladder[0])) * bound
+            total = one if total is None else total + one
     assert total is not None
     hint = Hint("sweep.ke", "give fewer sweep.ke or sweep.laws")
     return estimate_study(total, hint, "sweep")

@@ -74,3 +74,66 @@ def test_gallery_reports_each_figure(tmp_path: Path, monkeypatch: pytest.MonkeyP
     figures.gallery(tmp_path, progress=lambda d, t: calls.append((d, t)))
     assert calls == [(0, 4), (1, 4), (2, 4), (3, 4), (4, 4)]
     assert main(["figures", "--out", str(tmp_path / "q"), "--quiet"]) == 0
+
+
+def _tick_then_wait(x: float) -> float:
+    """A case that reports 0.3 of itself done, then runs on for 1.5 s (3 redraw periods)."""
+    import time
+
+    from hyforce_mj import executor
+
+    executor.tick(0.3)
+    time.sleep(1.5)
+    return x
+
+
+class _Bar:
+    """tqdm's place in run_journaled: records every position it is drawn at."""
+
+    seen: list[float] = []
+
+    def __init__(self, total: int, initial: int = 0, **_: object) -> None:
+        self.total, self.n = total, initial
+
+    def refresh(self) -> None:
+        _Bar.seen.append(self.n)
+
+    def close(self) -> None:
+        pass
+
+
+def test_study_bar_advances_while_its_first_cases_run(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Two cases at once (one in a forked pool worker, one in this process), each ticking
+    0.3 and then running 1.5 s: the bar shows 0.6 before either ends (a finished case
+    counts 1 in all, so any end puts it >= 1.3), then exactly 2, never going back."""
+    import tqdm
+
+    from hyforce_mj import executor
+    from hyforce_mj.executor import Journal, run_journaled
+
+    monkeypatch.setattr(tqdm, "tqdm", _Bar)
+    _Bar.seen = []
+    with Journal(None, "t", {}) as jr:
+        run_journaled(_tick_then_wait, [1.0, 2.0], ["a", "b"], jr, 2, None, "t", "case", 2,
+                      True)
+    assert 0.6 in _Bar.seen and _Bar.seen.index(0.6) < _Bar.seen.index(1.3)
+    assert _Bar.seen[-1] == 2 and _Bar.seen == sorted(_Bar.seen)
+    assert executor._TICKS is None  # no bar: tick is a no-op again
+    executor.tick(1.0)
+
+
+def test_sweep_ticks_its_simulated_time(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A sweep case reports each run's simulated time D over (its bound of runs * D): every
+    run of paper_nominal at ke = 10 is certified at D, so the ticks sum to runs / 46."""
+    import importlib
+
+    from hyforce_mj.sweep import Case, boundary
+
+    sweep_mod = importlib.import_module("hyforce_mj.sweep")  # hy.sweep is the function
+
+    got: list[float] = []
+    monkeypatch.setattr(sweep_mod, "tick", got.append)
+    sc = hy.load(Path(__file__).resolve().parents[1] / "scenarios" / "paper_nominal.toml")
+    rec = boundary(Case(sc.raw, 10.0, "hybrid", hy.SweepParams(ke=(10.0,))))
+    assert rec["max_duration"] == sc.run.duration  # no reruns
+    assert len(got) == rec["runs"] and got == [pytest.approx(1 / 46, rel=1e-15)] * rec["runs"]

@@ -15,6 +15,7 @@ import numpy as np
 
 from hyforce_mj.arm.config import ROBOT_NAMES, ArmConfig
 from hyforce_mj.arm.plant import ArmPlant
+from hyforce_mj.budget import Estimate, Hint, Limits
 from hyforce_mj.errors import InputError
 from hyforce_mj.units import mass_to_si, stiffness_to_si
 
@@ -45,7 +46,7 @@ class Calibration:
 
 def calibrate(robot: str, ke: float, be: float, timestep: float | None = None,
               duration: float | None = None, config: ArmConfig | None = None,
-              force: float = 5.0) -> Calibration:
+              force: float = 5.0, *, limits: Limits | None = None) -> Calibration:
     """Press the tip into the plate along x1d(t) and fit f = ke*x1 + be*x2 by least squares.
 
     The shaped arm (m = 1 N*s^2/mm) tracks ``x1d = x0 (1 + 0.2 sin(w1 t) + 0.2 sin(w2 t))``,
@@ -55,7 +56,9 @@ def calibrate(robot: str, ke: float, be: float, timestep: float | None = None,
     the first 0.1 s are not used). ``f`` is MuJoCo's normal contact force
     (``mj_contactForce``) of each step, x1 and x2 the tip sphere's geometric penetration and rate.
     ``timestep`` [s] defaults to the ``[arm]`` default (``ArmConfig().timestep``); ke [N/mm],
-    be [N*s/mm], force [N] (the mean press force).
+    be [N*s/mm], force [N] (the mean press force). Refused before the arm is built when its
+    physics steps (``duration/timestep``, one sample row each) are above ``limits``
+    (default ``budget.Limits()``: ``max_steps``, ``max_rows``; ``LimitError``, exit 2).
     """
     if robot not in ROBOT_NAMES:
         raise InputError("calibrate.robot",
@@ -66,13 +69,16 @@ def calibrate(robot: str, ke: float, be: float, timestep: float | None = None,
     cfg = replace(base, robot=robot, timestep=timestep, control_period=timestep,
                   inertia="shaped")
     x0 = force / ke
-    plant = ArmPlant(cfg, ke, be, mass=1.0, x1=x0, x2=0.0)
-    m = plant.mass
     w2 = min(max(2.0 * ke / be if be > 0 else 40 * math.pi, 2 * math.pi), 40 * math.pi)
     w1 = w2 / 3.7
     if duration is None:
         duration = max(0.4, 0.1 + 2 * 2 * math.pi / w2)
     n = round(duration / timestep)
+    hint = Hint("arm.timestep", "raise arm.timestep")
+    Estimate(float(n), 0.0, float(n), rows_hint=hint, steps_hint=hint,
+             what="calibrate").check(limits)
+    plant = ArmPlant(cfg, ke, be, mass=1.0, x1=x0, x2=0.0)
+    m = plant.mass
     rows = np.zeros((n, 4))  # x1 [mm], x2 [mm/s], f [N], x1'' [mm/s^2] of each physics step
     k = 0
     s = plant.state()

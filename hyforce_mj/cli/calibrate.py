@@ -6,13 +6,14 @@ import argparse
 from dataclasses import asdict
 from typing import Any
 
-from .args import json_options, number, verb
+from .args import json_options, limit_flags, limit_options, limits_of, number, verb
 from .output import check_out, emit
 
 NAME = "calibrate"
 SUMMARY = "press test: identify the plate's ke, be on the arm"
 EXAMPLE = "hyforce calibrate --ke 10 --be 0.3 --robot ur5"
-FLAGS = {"calibrate.robot": "--robot", "arm.timestep": "--timestep"}
+LIMITS = ("--max-rows", "--max-steps")
+FLAGS = {"calibrate.robot": "--robot", "arm.timestep": "--timestep"} | limit_flags(*LIMITS)
 
 
 def add_parser(sub: Any) -> argparse.ArgumentParser:
@@ -25,6 +26,7 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     p.add_argument("--timestep", type=number("timestep", positive=True), default=None,
                    help="MuJoCo timestep [s] (default: the [arm] default, 2.5e-4)")
     json_options(p, "result")
+    limit_options(p, *LIMITS)
     p.set_defaults(func=cmd)
     return p
 
@@ -33,7 +35,7 @@ def cmd(a: argparse.Namespace) -> int:
     from ..arm.calibration import calibrate
 
     check_out(a.out)
-    cal = calibrate(a.robot, a.ke, a.be, timestep=a.timestep)
+    cal = calibrate(a.robot, a.ke, a.be, timestep=a.timestep, limits=limits_of(a))
     if not emit(asdict(cal), a.out, a.json):
         print(f"press test on the {cal.robot}, timestep {cal.timestep:g} s, {cal.n_samples} samples")
         print(f"  ke: target {cal.ke_target:g} N/mm, identified {cal.ke_identified:.6g} "

@@ -5,14 +5,15 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from .args import json_options, number, scenario_arg, verb
+from .args import json_options, limit_flags, limit_options, limits_of, number, scenario_arg, verb
 from .output import check_out, emit
 from .progress import add_options, enabled, fraction_bar
 
 NAME = "compare"
 SUMMARY = "run a scenario on the reduced model and the arm; report their agreement along the normal"
 EXAMPLE = "hyforce compare scenarios/arm_nominal.toml --duration 3 --json"
-FLAGS = {"run.duration": "--duration"}
+LIMITS = ("--max-rows", "--max-steps")
+FLAGS = {"run.duration": "--duration"} | limit_flags(*LIMITS)
 
 
 def add_parser(sub: Any) -> argparse.ArgumentParser:
@@ -21,6 +22,7 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     p.add_argument("--duration", type=number("duration", positive=True), default=None,
                    help="simulated time [s] (default: the scenario's run.duration)")
     json_options(p, "metrics")
+    limit_options(p, *LIMITS)
     add_options(p)
     p.set_defaults(func=cmd)
     return p
@@ -33,8 +35,8 @@ def cmd(a: argparse.Namespace) -> int:
     check_out(a.out)
     sc = load(a.scenario)
     with fraction_bar(enabled(a), f"compare {sc.name}") as progress:
-        res = compare(sc, duration=a.duration, progress=progress)
-    if not emit(res, a.out, a.json):
+        res = compare(sc, duration=a.duration, progress=progress, limits=limits_of(a))
+    if not emit(res.to_dict(), a.out, a.json):
         print(f"{res['scenario']}: reduced vs arm at {res['sample_time']:g} s control period")
         print(f"  max |dx1| = {res['max_dx']:.3g} mm = {100 * res['max_dx_rel']:.3g} % of fd/ke")
         print(f"  max |dfc| = {res['force_err']:.3g} N = {100 * res['force_err_rel']:.3g} % of fd "

@@ -7,14 +7,15 @@ import sys
 import time
 from typing import Any
 
-from .args import numbers, scenario_arg, verb
+from .args import limit_flags, limit_options, limits_of, numbers, scenario_arg, verb
 from .output import check_out
 
 NAME = "slide"
 SUMMARY = ("sliding study on the arm: the normal-force band, tangential tracking, false releases "
            "and creep for each speed and friction (plus mu = 0 and the static press)")
 EXAMPLE = "hyforce slide scenarios/arm_slide_v20_mu0p5.toml --speeds 20,50 --mu 0.2,0.5 --out results/slide"
-FLAGS = {"slide.speeds": "--speeds", "slide.mu": "--mu"}
+LIMITS = ("--max-rows", "--max-steps", "--max-runs")
+FLAGS = {"slide.speeds": "--speeds", "slide.mu": "--mu"} | limit_flags(*LIMITS)
 
 
 def add_parser(sub: Any) -> argparse.ArgumentParser:
@@ -30,6 +31,7 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, help="output folder (slide.json, .csv, .md, figures)")
     p.add_argument("--json", action="store_true", help="print the JSON summary")
     p.add_argument("--no-progress", action="store_true", help="no progress lines on stderr")
+    limit_options(p, *LIMITS)
     p.set_defaults(func=cmd)
     return p
 
@@ -46,7 +48,7 @@ def cmd(a: argparse.Namespace) -> int:
         print(f"slide: {case} ({time.monotonic() - t0:.0f} s)", file=sys.stderr, flush=True)
 
     st = study(load(a.scenario), a.speeds, a.mu, a.default_rows,
-               progress=None if a.no_progress else progress)
+               progress=None if a.no_progress else progress, limits=limits_of(a))
     files = write(st, a.out)
     if a.json:
         print(dumps(st.summary()))
