@@ -98,9 +98,41 @@ def test_bouncing_case_bounces_on_both() -> None:
     assert r["switch_time_diff_max"] <= 1e-3 + 1e-12
 
 
+#: the JSON object of ``hyforce compare --json`` (the dict compare returned before 0.x)
+COMPARE_KEYS = ["scenario", "ke", "fd", "sample_time", "samples", "max_dx", "max_dx_rel",
+                "force_err", "force_err_rel", "event_window", "switches", "bounces",
+                "contacts", "switch_times", "switch_time_diff_max", "impact_velocity",
+                "termination", "plant_mass", "arm"]
+
+
+def test_compare_result_is_typed_and_keeps_the_dict() -> None:
+    """CompareResult of two identical sampled reduced runs (no arm): every difference 0, the
+    counts the run's own; ``to_dict`` is the old dict key for key, ``res[key]`` still works."""
+    import hyforce_mj as hy
+    from hyforce_mj.compare import CompareResult, agreement
+    from hyforce_mj.run import run
+
+    sc = load(ARM).with_values(plant={"kind": "reduced"}, run={"duration": 1.0})
+    a, b = (run(sc, plant="reduced", period=1e-3) for _ in range(2))
+    res = agreement(a, b)
+    assert isinstance(res, CompareResult) and hy.CompareResult is CompareResult
+    assert "CompareResult" in hy.__all__
+    assert list(res.to_dict()) == COMPARE_KEYS
+    assert (res.max_dx, res.force_err, res.samples) == (0.0, 0.0, 1001)
+    assert res.switches == {"reduced": a.metrics.switches, "arm": a.metrics.switches} \
+        and a.metrics.switches == 1
+    assert res.switch_time_diff_max == 0.0 and res.arm == {}
+    for k in COMPARE_KEYS:
+        assert res[k] == res.to_dict()[k] == getattr(res, k) and k in res
+    assert "nope" not in res
+    with pytest.raises(KeyError):
+        res["nope"]
+
+
 def test_compare_cli_json_keys(tmp_path: Path, capsys) -> None:
     assert main(["compare", str(ARM), "--duration", "1.5", "--json"]) == 0
     d = json.loads(capsys.readouterr().out)
+    assert list(d) == COMPARE_KEYS
     for k in ("max_dx_rel", "force_err_rel", "switches", "bounces", "switch_time_diff_max"):
         assert k in d
     assert set(d["switches"]) == {"reduced", "arm"} and set(d["bounces"]) == {"reduced", "arm"}

@@ -108,8 +108,34 @@ def test_a_sweep_stays_within_its_bound() -> None:
     params = hy.SweepParams(ke=(10.0, 50.0), laws=("hybrid",))
     est = estimate(sc, params)
     assert est.runs == 2 * 46 and est.rows == 2 * 46 * 201 and est.bytes == 0
+    assert est.upper is not None  # every start also at 2, 4, ... 64 x 5 s: 7 runs of 201 rows
+    assert (est.upper.runs, est.upper.rows, est.upper.largest_run_rows) == (
+        2 * 46 * 7, 2 * 46 * 7 * 201, 201)
     res = hy.sweep(sc, params)
     assert sum(c["runs"] for c in res.cases) <= est.runs
+    assert max(c["max_duration"] for c in res.cases) <= 64 * 5.0
+
+
+def test_sweep_upper_bound_counts_the_reruns_on_the_arm() -> None:
+    """The arm at 1 ms control, 0.25 ms physics, D = 2 s: a start costs 8000 steps and 2001
+    rows at D; with its reruns sum_k 8000 * 2**k = 127 * 8000 steps and 127 * 2000 + 7 rows,
+    its largest run 64 * 2000 + 1 rows. The limits check the estimate, not the bound."""
+    from hyforce_mj.sweep import estimate
+
+    sc = hy.load(SC / "arm_nominal.toml").with_values(run={"duration": 2.0})
+    params = hy.SweepParams(ke=(10.0,), laws=("hybrid",), tol=0.01)
+    b = sweep_runs_bound(0.01, 1000.0, 0.01, 1e-4, 8)
+    est = estimate(sc, params)
+    assert (b, est.runs, est.rows, est.physics_steps) == (43, 43, 43 * 2001, 43 * 8000)
+    u = est.upper
+    assert u is not None
+    assert (u.runs, u.rows, u.physics_steps, u.largest_run_rows) == (
+        43 * 7, 43 * (127 * 2000 + 7), 43 * 127 * 8000, 64 * 2000 + 1)
+    assert est.describe() == ("43 runs, 86043 rows, 3.4e5 physics steps (with reruns at most "
+                              "301 runs, 1.1e7 rows, 4.4e7 physics steps)")
+    est.check(Limits(max_steps=43 * 8000))  # the bound (4.4e7) is said, not refused
+    half = est * 0.5  # what a half-done sweep announces: both halved
+    assert half.upper is not None and half.upper.physics_steps == 43 * 127 * 4000
 
 
 def test_montecarlo_estimate() -> None:
@@ -200,6 +226,43 @@ def test_studies_say_their_total_and_refuse_it(tmp_path: Path, capsys) -> None:
     assert main(["sweep", str(_slip(tmp_path, "1.0")), "--ke", "10", "--laws", "hybrid",
                  "--out", str(tmp_path / "ok"), "--no-progress", "--max-runs", "45"]) == 2
     assert "would make 46 runs" in _err_line(capsys)
+
+
+@pytest.mark.parametrize("argv,line", [
+    (["compare", str(SC / "arm_nominal.toml"), "--duration", "1.5", "--max-steps", "5999"],
+     "hyforce: error: --duration: would take 6000 physics steps, above --max-steps = 5999; "
+     "shorten --duration or raise arm.timestep, or pass --max-steps"),
+    (["compare", str(SC / "arm_nominal.toml"), "--duration", "1.5", "--max-rows", "1500"],
+     "hyforce: error: --duration: would write 1501 rows (~305 kB), above --max-rows = 1500; "
+     "raise arm.control_period or shorten --duration, or pass --max-rows"),
+    # ke = 10, be = 0.3: w2 = 2 ke/be = 66.7 rad/s, duration max(0.4, 0.1 + 4 pi/w2) = 0.4 s
+    (["calibrate", "--ke", "10", "--be", "0.3", "--max-steps", "1599"],
+     "hyforce: error: --timestep: would take 1600 physics steps, above --max-steps = 1599; "
+     "use a longer --timestep, or pass --max-steps"),
+    (["calibrate", "--ke", "10", "--be", "0.3", "--timestep", "1e-4", "--max-rows", "3999"],
+     "hyforce: error: --timestep: would compute 4000 rows, above --max-rows = 3999; "
+     "use a longer --timestep, or pass --max-rows"),
+], ids=["compare-steps", "compare-rows", "calibrate-steps", "calibrate-rows"])
+def test_compare_and_calibrate_take_the_limit_flags(argv: list[str], line: str, capsys) -> None:
+    assert main(argv) == 2
+    assert _err_line(capsys) == line
+
+
+def test_slide_checks_its_total_before_the_arm_runs(tmp_path: Path, capsys) -> None:
+    """The default study: speeds 20, 50 x mu 0, 0.2, 0.5 slides and 3 static presses (9 arm
+    runs of D at 0.25 ms) and the reduced twin: 10 runs, 9 * D/0.25 ms physics steps."""
+    from hyforce_mj.slide import _check, duration_for
+
+    path = SC / "arm_slide_v20_mu0p5.toml"
+    d = duration_for(_check(hy.load(path), (20.0, 50.0), (0.2, 0.5)), (20.0, 50.0))
+    steps = 9 * round(d / 2.5e-4)
+    out = tmp_path / "s"
+    assert main(["slide", str(path), "--out", str(out), "--max-runs", "9"]) == 2
+    assert _err_line(capsys).startswith("hyforce: error: --speeds: would make 10 runs, above "
+                                        "--max-runs = 9; give fewer --speeds or --mu, or pass")
+    assert main(["slide", str(path), "--out", str(out), "--max-steps", str(steps - 1)]) == 2
+    assert f"would take {count(steps)} physics steps, above --max-steps" in _err_line(capsys)
+    assert not out.exists()
 
 
 def test_video_frames_are_refused_before_filming(tmp_path: Path, capsys) -> None:

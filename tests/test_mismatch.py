@@ -185,3 +185,37 @@ def test_design_cli_ranges_give_the_robust_design(capsys: pytest.CaptureFixture[
     assert got["kf"] == robust_design((5.0, 20.0), (0.3, 0.3), 5.0).kf
     assert main(["design", "--ke", "20:5", "--be", "0.3", "--fd", "5"]) == 2
     assert "--ke" in capsys.readouterr().err
+
+
+# ------------------------------------------------------------- the sweep's certificate
+def _kf_interval(ke: float, be: float, p1: float, p2: float) -> tuple[float, float]:
+    """Lemma 5.1's (k-, k+) per unit mass in closed form: (1 -+ sqrt(s))^2/(eps ke),
+    eps = p2/p1, u = (be/ke)^2, s = (1 - eps) u/(1 + u)."""
+    eps, u = p2 / p1, (be / ke) ** 2
+    s = (1 - eps) * u / (1 + u)
+    return (1 - s ** 0.5) ** 2 / (eps * ke), (1 + s ** 0.5) ** 2 / (eps * ke)
+
+
+def test_sweep_certifies_on_the_true_surface() -> None:
+    """mismatch_ke25's gains (designed for ke = 10) swept over the true ke: at ke = 20 the
+    designed kf = 40.04 is outside (k-, k+) = (19.41, 20.60) of the true surface, so no state
+    is certified, not even the true equilibrium x1 = fd/20 (the design's surface certified
+    it: the sweep said x0 = -14.69 mm there); at ke = 10 (no mismatch) and 10.5 (kf inside
+    (35.95, 40.30)) the true equilibrium is, and a start 1 mm out is clean at D."""
+    from dataclasses import replace
+
+    from hyforce_mj.sweep import case_scenario, certified, classify
+
+    raw = load(SCEN / "mismatch_ke25.toml").raw
+    for ke, inside in ((20.0, False), (10.0, True), (10.5, True)):
+        sc = case_scenario(raw, ke, "hybrid")
+        c = sc.controller
+        lo, hi = _kf_interval(ke, 0.3, c.p1, c.p2)
+        assert (lo < c.kf < hi) is inside and c.kf == pytest.approx(40.0359, abs=1e-4)
+        m = run(sc).metrics
+        rest = replace(m, final_mode=1, final_position=FD / ke, final_velocity=0.0)
+        assert certified(sc, rest) is inside
+        o = classify(sc, -1.0, None)
+        assert o["bounces"] == 0 and o["clean"] is inside
+        # clean at D; uncertified after every rerun (it reports the next doubling, 128 D)
+        assert o["duration"] == (sc.run.duration if inside else 128 * sc.run.duration)

@@ -74,7 +74,7 @@ def calibrate(robot: str, ke: float, be: float, timestep: float | None = None,
     if duration is None:
         duration = max(0.4, 0.1 + 2 * 2 * math.pi / w2)
     n = round(duration / timestep)
-    hint = Hint("arm.timestep", "raise arm.timestep")
+    hint = Hint("arm.timestep", "use a longer arm.timestep")
     Estimate(float(n), 0.0, float(n), rows_hint=hint, steps_hint=hint,
              what="calibrate").check(limits)
     plant = ArmPlant(cfg, ke, be, mass=1.0, x1=x0, x2=0.0)
