@@ -149,7 +149,8 @@ def certified(sc: Scenario, m: Metrics) -> bool:
     there is no certificate (kf outside Lemma 5.1's interval for the true surface, a
     threshold at or above fd, noisy measurement)."""
     cert = certificate.for_scenario(sc)
-    return cert is not None and cert.holds(m.final_position, m.final_velocity, m.final_mode)
+    return cert is not None and m.final_mode == 1 and cert.holds(m.final_position,
+                                                                 m.final_velocity, 1)
 
 
 def classify(sc: Scenario, x1: float, plant: str | None,
