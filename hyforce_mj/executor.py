@@ -16,6 +16,7 @@
   output folder), with the same JSON round trip, so its results are the same.
 * ``run_study``: the whole of a study (sweep, montecarlo): journal, run what is missing, make
   the tables from every record, write ``STEM.csv``, ``.md``, ``.json`` when there is a folder.
+  Its bar counts cases; a running case may report parts of itself with :func:`tick`.
 """
 
 from __future__ import annotations

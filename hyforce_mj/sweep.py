@@ -10,8 +10,11 @@ x1d = 2 x1d_min, gammas mid-range) and, for each law, the farthest start ``x1(0)
   ``z = (x1 - fd/ke, x2)``, ``r_cert = min(r_max, (fd - g)^2 / n^T P_f^-1 n)``, g the force
   below which the law leaves force mode (gamma1; gamma for threshold; none for discontinuous).
   Inside that level set V_F decreases, x1 > 0 and fc > g, so no later bounce can occur
-  (exact for the reduced plant). Duration: the scenario's run.duration, doubled until
-  certified (at most ``MAX_DOUBLINGS`` times; never certified counts as not clean);
+  (exact for the reduced plant). ``ke, be`` and P_f are the true surface's
+  (``certificate.for_scenario``; under a model mismatch not the design's): no certificate
+  (kf outside Lemma 5.1's interval there, noisy measurement) means never certified.
+  Duration: the scenario's run.duration, doubled until certified (at most ``MAX_DOUBLINGS``
+  times; never certified counts as not clean);
 * bracket: from ``-start`` (0.01 mm) outwards by factors of 2 until a start is not clean or
   ``-cap`` (1000 mm) is reached (reported as beyond the cap);
 * bisection until the bracket width is <= min(tol, rtol*|x0|) (defaults 1e-3 mm, 1e-4);
