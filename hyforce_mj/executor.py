@@ -247,7 +247,8 @@ def run_journaled(fn: Callable[[T], R], todo: Sequence[T], keys: Sequence[str], 
         while not stop.wait(TICK_PERIOD):
             show()
 
-    watcher = None
+    watcher, outer = None, _TICKS  # (a study run inside another's case: its own bar)
+    _TICKS = None
     if progress and todo:  # before the pool forks: its workers inherit the shared value
         _TICKS = get_context(_start_method()).Value("d", 0.0)
         watcher = threading.Thread(target=redraw, name="hyforce-bar", daemon=True)
@@ -268,7 +269,7 @@ def run_journaled(fn: Callable[[T], R], todo: Sequence[T], keys: Sequence[str], 
         stop.set()
         if watcher is not None:
             watcher.join()
-        _TICKS = None
+        _TICKS = outer
         bar.close()
     return time.perf_counter() - t0
 
