@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 
 from .budget import Limits
+from .budget import limits as make_limits
 from .run import RunResult, run
 from .scenario import Scenario, as_scenario
 
@@ -80,12 +81,15 @@ def arm_scenario(sc: Scenario) -> Scenario:
 
 def compare(scenario: Scenario | str | Path, duration: float | None = None,
             window: float = EVENT_WINDOW, progress: Callable[[float], None] | None = None,
-            *, limits: Limits | None = None) -> CompareResult:
+            *, limits: Limits | None = None, max_rows: float | None = None,
+            max_steps: float | None = None) -> CompareResult:
     """Run the scenario (``duration`` [s]: override ``run.duration``) on the arm and on the
     reduced plant; return the agreement metrics (the JSON keys above). ``progress`` is
     called with the fraction done (the arm run counts 0.8, the reduced one 0.2). Each run
-    is refused above ``limits`` (default ``budget.Limits()``) before it starts, the arm's
-    first: the reduced twin has the same rows (the same period) and no physics steps."""
+    is refused above ``limits`` (default ``budget.Limits()``; ``max_rows=``, ``max_steps=``
+    raise one) before it starts, the arm's first: the reduced twin has the same rows (the
+    same period) and no physics steps."""
+    limits = make_limits(limits, max_rows=max_rows, max_steps=max_steps)
     sc = arm_scenario(as_scenario(scenario))
     if duration is not None:
         sc = sc.with_values(run={"duration": duration})

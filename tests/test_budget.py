@@ -246,6 +246,10 @@ def test_studies_say_their_total_and_refuse_it(tmp_path: Path, capsys) -> None:
 def test_compare_and_calibrate_take_the_limit_flags(argv: list[str], line: str, capsys) -> None:
     assert main(argv) == 2
     assert _err_line(capsys) == line
+    if argv[0] == "compare":  # the Python API: the same refusal, before the arm is built
+        with pytest.raises(LimitError) as ex:
+            hy.compare(argv[1], duration=1.5, max_steps=5999, max_rows=1500)
+        assert ex.value.field == "run.duration"
 
 
 def test_slide_checks_its_total_before_the_arm_runs(tmp_path: Path, capsys) -> None:
