@@ -10,8 +10,11 @@ x1d = 2 x1d_min, gammas mid-range) and, for each law, the farthest start ``x1(0)
   ``z = (x1 - fd/ke, x2)``, ``r_cert = min(r_max, (fd - g)^2 / n^T P_f^-1 n)``, g the force
   below which the law leaves force mode (gamma1; gamma for threshold; none for discontinuous).
   Inside that level set V_F decreases, x1 > 0 and fc > g, so no later bounce can occur
-  (exact for the reduced plant). Duration: the scenario's run.duration, doubled until
-  certified (at most ``MAX_DOUBLINGS`` times; never certified counts as not clean);
+  (exact for the reduced plant). ``ke, be`` and P_f are the true surface's
+  (``certificate.for_scenario``; under a model mismatch not the design's): no certificate
+  (kf outside Lemma 5.1's interval there, noisy measurement) means never certified.
+  Duration: the scenario's run.duration, doubled until certified (at most ``MAX_DOUBLINGS``
+  times; never certified counts as not clean);
 * bracket: from ``-start`` (0.01 mm) outwards by factors of 2 until a start is not clean or
   ``-cap`` (1000 mm) is reached (reported as beyond the cap);
 * bisection until the bracket width is <= min(tol, rtol*|x0|) (defaults 1e-3 mm, 1e-4);
@@ -46,12 +49,11 @@ from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
+from . import certificate
 from .budget import NO_LIMITS, Estimate, Hint, Limits, estimate_run, estimate_study, sweep_runs_bound
 from .budget import limits as make_limits
 from .errors import InputError
-from .executor import StudyResult, fingerprint, run_study
+from .executor import StudyResult, fingerprint, run_study, tick
 from .lawset import (
     Settling,
     check_laws,
@@ -173,26 +175,21 @@ def case_scenario(raw: dict[str, Any], ke: float, law: str) -> Scenario:
 
 
 def certified(sc: Scenario, m: Metrics) -> bool:
-    """True if the final state lies in a level set of V_F from which no bounce can follow."""
-    d, c = sc.design, sc.controller
-    if d is None or m.final_mode != 1:
-        return False
-    mass = d.mass
-    P = np.asarray(d.P)
-    n = np.array([d.ke, d.be]) / mass
-    z = np.array([m.final_position - d.x1F, m.final_velocity])
-    g = {"hybrid": c.gamma1, "threshold": c.gamma}.get(c.law)
-    r_cert = d.r_max
-    if g is not None:
-        r_cert = min(r_cert, ((d.fd - float(g)) / mass) ** 2 / float(n @ np.linalg.solve(P, n)))
-    return bool(float(z @ P @ z) < 0.5 * r_cert)
+    """True if the final state lies in a level set of V_F from which no bounce can follow:
+    ``certificate.for_scenario`` (the law's gains on the **true** surface, environment.ke,
+    be; under a model mismatch not the design's), q = 1 and V_F < r_cert/2. False when
+    there is no certificate (kf outside Lemma 5.1's interval for the true surface, a
+    threshold at or above fd, noisy measurement)."""
+    cert = certificate.for_scenario(sc)
+    return cert is not None and m.final_mode == 1 and cert.holds(m.final_position,
+                                                                 m.final_velocity, 1)
 
 
-def classify(sc: Scenario, x1: float, plant: str | None, settle: Settling | None = None
-             ) -> dict[str, Any]:
+def classify(sc: Scenario, x1: float, plant: str | None, settle: Settling | None = None,
+             ran: Callable[[float], None] | None = None) -> dict[str, Any]:
     """Run from (x1, 0), q = 0 (an affine law: its start mode); extend the duration until
     certified (``settle``: a fixed law's rule, ``lawset.settling``; None: :func:`certified`).
-    ``clean`` = no bounce."""
+    ``clean`` = no bounce. ``ran(seconds)`` after each run: its simulated time [s]."""
     dur = sc.run.duration
 
     def done(s: Scenario, m: Metrics) -> bool:
@@ -205,6 +202,8 @@ def classify(sc: Scenario, x1: float, plant: str | None, settle: Settling | None
         s = sc.with_values(initial={"x1": float(x1), "x2": 0.0, "q": start_mode(sc)},
                            run={"duration": dur, "output_dt": dur / 200})
         m = run(s, plant=plant, limits=NO_LIMITS).metrics  # the sweep's total was checked
+        if ran is not None:
+            ran(dur)
         ok_end = m.termination == "time"
         if m.bounces > 0 or not ok_end or done(s, m):
             break
@@ -222,10 +221,16 @@ def boundary(case: Case) -> dict[str, Any]:
     fixed = not designed(case.raw, case.law)
     settle = settling(sc) if fixed else None
     runs: list[dict[str, Any]] = []
+    # the progress bar: a case of its bound of runs at the scenario's duration counts 1
+    share = 1.0 / (sweep_runs_bound(p.start, p.cap, p.tol, p.rtol, len(INSIDE) + len(OUTSIDE))
+                   * sc.run.duration)
+
+    def ran(seconds: float) -> None:
+        tick(seconds * share)
 
     def clean(x: float) -> bool:
         try:
-            o = classify(sc, x, p.plant, settle)
+            o = classify(sc, x, p.plant, settle, ran)
         except InputError as e:  # the arm cannot be placed that far from its plate
             if e.field in UNREACHABLE:
                 raise _Unreachable from None
@@ -235,7 +240,7 @@ def boundary(case: Case) -> dict[str, Any]:
 
     def check(x: float, expect: bool) -> list[dict[str, Any]]:
         try:
-            return [dict(classify(sc, x, p.plant, settle), expect_clean=expect)]
+            return [dict(classify(sc, x, p.plant, settle, ran), expect_clean=expect)]
         except InputError as e:
             if e.field in UNREACHABLE:
                 return []
@@ -504,9 +509,12 @@ class SweepResult(StudyResult):
 
 def estimate(scenario: Scenario, params: SweepParams) -> Estimate:
     """The sweep's cost, bounded before it starts: per (ke, law) at most
-    ``budget.sweep_runs_bound`` runs of the scenario's duration from ``-start`` (rows on the
-    200-step output grid, or the sampled loop's; the arm's physics steps). A run not certified
-    settled is repeated at up to 2**MAX_DOUBLINGS times the duration (not counted)."""
+    ``budget.sweep_runs_bound`` runs of the scenario's duration D from ``-start`` (rows on the
+    200-step output grid, or the sampled loop's; the arm's physics steps): what the limits
+    check. A run not certified settled is repeated at 2D, 4D, ... up to 2**MAX_DOUBLINGS D;
+    ``upper`` counts every start with all of them (7 runs, 127 D simulated each), the most
+    the sweep can cost, where most starts are certified (or bounce) at D: said, not checked
+    (the arm's Table I, ~1 min, would be refused by max_steps at 1.3e9 physics steps)."""
     bound = sweep_runs_bound(params.start, params.cap, params.tol, params.rtol,
                              len(INSIDE) + len(OUTSIDE))
     raw = scenario.raw
@@ -514,9 +522,11 @@ def estimate(scenario: Scenario, params: SweepParams) -> Estimate:
     for ke in params.ke:
         for law in params.laws:
             sc = case_scenario(raw, ke, law)
-            one = estimate_run(sc, params.plant, written=False,
-                               output_dt=sc.run.duration / 200)
-            total = one * bound if total is None else total + one * bound
+            durations = [sc.run.duration * 2 ** k for k in range(MAX_DOUBLINGS + 1)]
+            ladder = [estimate_run(sc, params.plant, written=False, output_dt=d / 200,
+                                   duration=d) for d in durations]
+            one = replace(ladder[0], upper=sum(ladder[1:], ladder[0])) * bound
+            total = one if total is None else total + one
     assert total is not None
     hint = Hint("sweep.ke", "give fewer sweep.ke or sweep.laws")
     return estimate_study(total, hint, "sweep")
