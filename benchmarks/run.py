@@ -126,9 +126,13 @@ class ArmBench:
 
     def compiled_floor(self, n: int) -> float:
         """ns per physics step of the same floor run in C++ (no Python call per step)."""
+        from hyforce_mj.arm.native import NativeStep, _testing
+
         self.restore()
+        assert isinstance(self.plant.loop, NativeStep)
+        run_floor = _testing.floor(self.plant.loop)  # the benchmark hook (HY_TEST_API)
         t0 = _ns()
-        self.plant.loop.floor(n)  # type: ignore[attr-defined]  # the NativeStep's hook
+        run_floor(n)
         return (_ns() - t0) / n
 
     def loop(self, n: int, python: bool = False) -> float:

@@ -11,6 +11,8 @@ import stat
 import subprocess
 import sys
 import textwrap
+import threading
+import time
 from pathlib import Path
 
 import numpy as np
@@ -167,8 +169,8 @@ def test_unavailable_compiler_falls_back_or_fails(tmp_path: Path,
     bad.chmod(0o755)
     monkeypatch.setenv("CXX", str(bad))
     monkeypatch.setenv("HYFORCE_CACHE", str(tmp_path / "cache"))
-    monkeypatch.setattr(native, "_LIB", None)
-    monkeypatch.setattr(native, "_WARNED", False)
+    monkeypatch.setattr(native.library, "_LIB", None)
+    monkeypatch.setattr(native.step, "_WARNED", False)
     monkeypatch.setenv("HYFORCE_NATIVE", "1")
     with pytest.raises(native.NativeUnavailable, match="compilation failed: .*nothing works"):
         ArmPlant(ArmConfig(), ke=10.0, be=0.3)
@@ -208,7 +210,7 @@ def test_self_check_refuses_a_disagreeing_build(monkeypatch: pytest.MonkeyPatch)
     with pytest.raises(native.NativeUnavailable, match="self-check failed: minv"):
         ArmPlant(ArmConfig(), ke=10.0, be=0.3)
     monkeypatch.setenv("HYFORCE_NATIVE", "auto")
-    monkeypatch.setattr(native, "_WARNED", False)
+    monkeypatch.setattr(native.step, "_WARNED", False)
     assert ArmPlant(ArmConfig(), ke=10.0, be=0.3).inner_loop == "python"
 
 
@@ -244,8 +246,8 @@ def test_a_header_that_disagrees_is_refused(monkeypatch: pytest.MonkeyPatch) -> 
     """A library built from another interface is not called."""
     lay = native.layout()
     other = native.Layout(lay.abi + 1, lay.config, lay.out)
-    monkeypatch.setattr(native, "layout", lambda: other)
-    monkeypatch.setattr(native, "_LIB", None)
+    monkeypatch.setattr(native.abi, "layout", lambda: other)
+    monkeypatch.setattr(native.library, "_LIB", None)
     with pytest.raises(native.NativeUnavailable, match="does not match hystep.h"):
         native.load()
 
@@ -273,4 +275,126 @@ def test_capture_restores_the_users_passive_callback() -> None:
         mujoco.set_mjcb_passive(None)
     lib = native.load()
     buf = np.zeros(4)
-    assert not lib.hy_create(7, 7, native._dp(buf), native._dp(buf))  # nothing captured
+    assert not lib.hy_create(7, 7, native.abi.dp(buf), native.abi.dp(buf))  # nothing captured
+
+
+def test_prototypes_are_the_headers() -> None:
+    """One table per symbol set, equal to hystep.h's extern "C" declarations (names, arity,
+    types); the hooks are declared HY_TEST_API and named by no module but _testing."""
+    decl = native.abi.declarations(native.HEADER.read_text())
+    assert decl == {"HY_API": native.abi.PROTOTYPES, "HY_TEST_API": native.abi.TESTING}
+    assert set(native.abi.TESTING) == {"hy_floor", "hy_capture_waiting"}
+    assert not set(native.abi.TESTING) & set(native.abi.PROTOTYPES)
+    folder = native.HEADER.parent
+    for py in folder.glob("*.py"):
+        if py.name not in ("_testing.py", "abi.py"):
+            text = py.read_text()
+            assert not [n for n in native.abi.TESTING if n in text], py.name
+    # the check sees a changed signature: hy_step with a third argument type and one more
+    text = native.HEADER.read_text()
+    assert "HY_API int hy_step(void* h, double u, int n);" in text
+    for changed in ("HY_API int hy_step(void* h, double u, double n);",
+                    "HY_API int hy_step(void* h, double u, int n, int k);",
+                    "HY_API void hy_step(void* h, double u, int n);",
+                    "HY_TEST_API int hy_step(void* h, double u, int n);"):
+        other = native.abi.declarations(text.replace(
+            "HY_API int hy_step(void* h, double u, int n);", changed))
+        assert other != decl, changed
+    with pytest.raises(native.NativeUnavailable, match="hy_step: C type 'float'"):
+        native.abi.declarations(text.replace("double u, int n);", "float u, int n);"))
+
+
+#: a damped pendulum of another user, stepped by another thread (dt = 2 ms)
+_PENDULUM = """<mujoco><option timestep="0.002"/><worldbody><body><joint type="hinge"
+  damping="0.1"/><geom type="capsule" fromto="0 0 0 0 0 -0.3" size="0.05" mass="1"/></body>
+  </worldbody></mujoco>"""
+
+
+def test_capture_leaves_another_threads_passive_callback(monkeypatch: pytest.MonkeyPatch) -> None:
+    """mjcb_passive is process-global: while the capture's window is open (hy_capture
+    installed), another thread steps its own model with its own callback. Forced into the
+    window (its first step waits in hy_capture), its callback is still called once per step,
+    at the step's start time k dt, never for the arm, and is installed afterwards."""
+    import mujoco
+
+    from hyforce_mj.arm.native import _testing
+    from hyforce_mj.arm.native.step import _Relay
+
+    p = ArmPlant(ArmConfig(), ke=10.0, be=0.3, inner_loop="python")
+    m2 = mujoco.MjModel.from_xml_string(_PENDULUM)
+    d2 = mujoco.MjData(m2)
+    d2.qpos[0] = 0.5
+    times: list[float] = []
+    arm: list[float] = []
+
+    def theirs(m: mujoco.MjModel, d: mujoco.MjData) -> None:
+        (times if m is m2 else arm).append(d.time)
+
+    n, go, errors = 20, threading.Event(), []
+
+    def stepper() -> None:
+        go.wait(60)
+        try:
+            for _ in range(n):
+                mujoco.mj_step(m2, d2)
+        except Exception as e:  # noqa: BLE001  (reported below)
+            errors.append(e)
+
+    real, seen = mujoco.mj_passive, {}
+
+    def window(m: mujoco.MjModel, d: mujoco.MjData) -> None:  # the capture's mj_passive
+        seen["installed"] = mujoco.get_mjcb_passive()
+        go.set()
+        deadline = time.monotonic() + 60
+        while _testing.capture_waiting() < 1:  # the other step is inside the window
+            assert time.monotonic() < deadline, "the other thread never reached hy_capture"
+            time.sleep(1e-3)
+        seen["called_in_window"] = len(times)
+        real(m, d)
+
+    t = threading.Thread(target=stepper, daemon=True)
+    mujoco.set_mjcb_passive(theirs)
+    try:
+        t.start()
+        monkeypatch.setattr(mujoco, "mj_passive", window)
+        p.set_inner_loop("native")
+        monkeypatch.setattr(mujoco, "mj_passive", real)
+        t.join(60)
+        assert not t.is_alive() and errors == []
+        assert isinstance(seen["installed"], _Relay) and seen["called_in_window"] == 0
+        assert len(times) == n
+        assert times == pytest.approx([k * m2.opt.timestep for k in range(n)], abs=1e-12)
+        assert mujoco.get_mjcb_passive() is theirs and arm == []
+        assert _testing.capture_waiting() == 0
+        assert p.inner_loop == "native"
+        p.step(0.0, 1e-3)  # the arm's own 4 physics steps call it too, now
+        assert len(arm) == 4 and len(times) == n
+    finally:
+        mujoco.set_mjcb_passive(None)
+    # a thread whose bindings trampoline read mjcb_passive just before the capture installed
+    # the relay is handed the previous callback
+    relay = _Relay(0)
+    relay.prev = lambda m, d: times.append(-1.0)
+    relay(m2, d2)
+    assert times[-1] == -1.0
+
+
+def test_cache_key_follows_the_sources(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The cached library's name hashes hystep.cpp and hystep.h: an edit of either is a new
+    build, and the same bytes are the same library."""
+    src, hdr = tmp_path / "hystep.cpp", tmp_path / "hystep.h"
+    monkeypatch.setattr(native.library, "SOURCE", src)
+    monkeypatch.setattr(native.library, "HEADER", hdr)
+    monkeypatch.setenv("HYFORCE_CACHE", str(tmp_path / "cache"))
+
+    def key(cpp: str, h: str) -> Path:
+        src.write_text(cpp)
+        hdr.write_text(h)
+        return native.library_path()
+
+    cpp, h = native.SOURCE.read_text(), native.HEADER.read_text()
+    first = key(cpp, h)
+    assert first.parent == tmp_path / "cache" and first.name.startswith("hystep-")
+    assert key(cpp + "\n// edited\n", h) != first
+    assert key(cpp, h + "\n// edited\n") != first
+    assert key(cpp, h) == first

@@ -4,13 +4,16 @@
 // in the same order and through the same mju_* routines, with Pinocchio's C++ algorithms
 // instead of its Python bindings. SI units (m, rad, N, N*m, s).
 //
-// Built on first use by hyforce_mj/arm/native/__init__.py against the installed MuJoCo and
+// Built on first use by hyforce_mj/arm/native/library.py against the installed MuJoCo and
 // Pinocchio headers; called through ctypes once per control period (n physics steps).
 // The Python implementation stays the reference: tests/test_arm_native.py holds the two to
 // rounding on M^-1, h, J and on whole runs.
 
+#include <chrono>
 #include <cmath>
+#include <condition_variable>
 #include <cstring>
+#include <mutex>
 #include <new>
 #include <string>
 #include <vector>
@@ -125,6 +128,16 @@ static double cone_force(double wn, double w1, double w2, double qn, double q1, 
 
 thread_local const mjModel* captured_m = nullptr;
 thread_local mjData* captured_d = nullptr;
+// The capture window (hy_capture_begin .. hy_capture_end): mjcb_passive is hy_capture for every
+// thread; only the capturing thread records, the others wait in hy_capture until it closes.
+thread_local bool capturing_here = false;
+std::mutex window_mu;
+std::condition_variable window_cv;
+bool window_open = false;
+int window_waiting = 0;
+// A waiter gives up after this long (a thread holding the GIL while MuJoCo steps would
+// otherwise block the capturing thread's restore): that one step then misses its callback.
+constexpr std::chrono::seconds kWindowWait(10);
 
 struct Step {
   const mjModel* m;
@@ -400,8 +413,39 @@ HY_API int hy_abi_version(void) { return HY_ABI_VERSION; }
 HY_API const char* hy_layout(void) { return hy::kLayout; }
 
 HY_API void hy_capture(const mjModel* m, mjData* d) {
-  hy::captured_m = m;
-  hy::captured_d = d;
+  if (hy::capturing_here) {
+    hy::captured_m = m;
+    hy::captured_d = d;
+    return;
+  }
+  {
+    std::unique_lock<std::mutex> lock(hy::window_mu);
+    ++hy::window_waiting;
+    hy::window_cv.wait_for(lock, hy::kWindowWait, [] { return !hy::window_open; });
+    --hy::window_waiting;
+  }
+  const mjfGeneric cb = mjcb_passive;  // restored before the window closed
+  if (cb && cb != &hy_capture) cb(m, d);
+}
+
+HY_API void hy_capture_begin(void) {
+  std::lock_guard<std::mutex> lock(hy::window_mu);
+  hy::window_open = true;
+  hy::capturing_here = true;
+}
+
+HY_API void hy_capture_end(void) {
+  {
+    std::lock_guard<std::mutex> lock(hy::window_mu);
+    hy::window_open = false;
+    hy::capturing_here = false;
+  }
+  hy::window_cv.notify_all();
+}
+
+HY_API int hy_capture_waiting(void) {
+  std::lock_guard<std::mutex> lock(hy::window_mu);
+  return hy::window_waiting;
 }
 
 // The config vector's fields: see HY_CONFIG_FIELDS in hystep.h.
@@ -522,7 +566,7 @@ HY_API void hy_set_ref(void* h, const double* held) { static_cast<hy::Step*>(h)-
 
 // The compiled floor of the benchmark: n x (mj_step2, mj_step1 and exactly the Pinocchio calls
 // of prepare() + compute(), once each), without the OSC algebra. Leaves qfrc_applied as it is.
-HY_API void hy_floor(void* h, int n) {
+HY_TEST_API void hy_floor(void* h, int n) {
   hy::Step* s = static_cast<hy::Step*>(h);
   const int nv = s->nv;
   hy::Data& pd = *s->pd;
@@ -542,8 +586,8 @@ HY_API void hy_floor(void* h, int n) {
   }
 }
 
-// Pinocchio terms at (q, v) for the parity tests: M^-1 (nv x nv, row-major), h = C v + g (nv),
-// the tip Jacobian (6 x nv, row-major, LOCAL_WORLD_ALIGNED) and its placement (R row-major, p).
+// Pinocchio terms at (q, v) for the self-check and the parity tests: M^-1 (nv x nv, row-major),
+// h = C v + g (nv), the tip Jacobian (6 x nv, row-major, LOCAL_WORLD_ALIGNED) and its placement.
 HY_API void hy_terms(void* h, const double* q, const double* v, double* minv, double* bias,
                      double* jac, double* pose) {
   hy::Step* s = static_cast<hy::Step*>(h);

@@ -1,9 +1,12 @@
 // hystep.h: the C interface of the compiled arm step (hystep.cpp), declared once.
 //
-// The Python side (hyforce_mj/arm/native/__init__.py) reads HY_ABI_VERSION and the two field
+// The Python side (hyforce_mj/arm/native/abi.py) reads HY_ABI_VERSION and the two field
 // lists below from this file, builds its config vector and output views from them, and
 // checks them against the library's own hy_abi_version() and hy_layout() before any call.
-// Change a list or a signature here -> bump HY_ABI_VERSION; nothing else has to be edited.
+// Change a list here -> bump HY_ABI_VERSION; nothing else has to be edited. The functions
+// (HY_API: the step's; HY_TEST_API: test and benchmark hooks, never looked up by the step)
+// are mirrored by abi.PROTOTYPES and abi.TESTING, which tests/test_arm_native.py checks
+// against this file: change a signature -> edit that table too and bump HY_ABI_VERSION.
 //
 // Both vectors are arrays of doubles, fields in list order, each of the given size; sizes are
 // an integer, NJ (the arm's joints, = NV, its dofs) or NV, or an integer times one of them.
@@ -13,7 +16,7 @@
 #ifndef HYFORCE_HYSTEP_H_
 #define HYFORCE_HYSTEP_H_
 
-#define HY_ABI_VERSION 3
+#define HY_ABI_VERSION 4
 
 // Config: everything hy_create needs besides MuJoCo's model and data.
 #define HY_CONFIG_FIELDS(X)                                                                   \
@@ -74,6 +77,9 @@
 #ifndef HY_API
 #define HY_API __attribute__((visibility("default")))
 #endif
+#ifndef HY_TEST_API
+#define HY_TEST_API HY_API
+#endif
 
 #ifdef __cplusplus
 extern "C" {
@@ -85,10 +91,15 @@ struct mjData_;
 HY_API int hy_abi_version(void);
 // "config:name=size;...|out:name=size;..." with the sizes as written above
 HY_API const char* hy_layout(void);
-// mjcb_passive-compatible: records (m, d) for the next hy_create on this thread. MuJoCo calls
-// it with its raw model and data when installed with mujoco.set_mjcb_passive() around one
-// mujoco.mj_passive(m, d) (the documented way to reach C from the bindings: callbacks).
+// mjcb_passive-compatible. On the thread between hy_capture_begin() and hy_capture_end() it
+// records (m, d) for the next hy_create on that thread: MuJoCo calls it with its raw model and
+// data when installed with mujoco.set_mjcb_passive() around one mujoco.mj_passive(m, d) (the
+// documented way to reach C from the bindings: callbacks). On any other thread (another model
+// stepping while it is installed) it waits for hy_capture_end(), then calls the mjcb_passive
+// installed again by then (the other user's own callback), so that step still gets it.
 HY_API void hy_capture(const struct mjModel_* m, struct mjData_* d);
+HY_API void hy_capture_begin(void);  // open the capture window on this thread
+HY_API void hy_capture_end(void);    // close it (after mjcb_passive is restored); wakes waiters
 // A step bound to the captured (m, d); NULL if nothing was captured, sizes disagree or the
 // model is not supported. `config` is read, `out` kept (written by every later call).
 HY_API void* hy_create(int nj, int nv, const double* config, double* out);
@@ -100,9 +111,15 @@ HY_API int hy_step(void* h, double u, int n);  // n physics steps under u; 0 ok,
 // [m/s^2] of the state after physics step k (n x 6, row-major)
 HY_API int hy_step_ref(void* h, double u, int n, const double* held);
 HY_API void hy_set_ref(void* h, const double* held);  // the current state's held reference (6)
-HY_API void hy_floor(void* h, int n);          // the benchmark's compiled floor
+// Pinocchio terms at (q, v), for the start-state self-check (and the parity tests): M^-1
+// (nv x nv, row-major), h = C v + g (nv), the tip Jacobian (6 x nv, row-major,
+// LOCAL_WORLD_ALIGNED) and its placement (R row-major, p)
 HY_API void hy_terms(void* h, const double* q, const double* v, double* minv, double* bias,
-              double* jac, double* pose);
+                     double* jac, double* pose);
+
+// Test and benchmark hooks (hyforce_mj/arm/native/_testing.py; not used by the step).
+HY_TEST_API void hy_floor(void* h, int n);  // the benchmark's compiled floor
+HY_TEST_API int hy_capture_waiting(void);   // threads waiting in hy_capture for the window
 
 #ifdef __cplusplus
 }
