@@ -8,6 +8,8 @@
 // Pinocchio headers; called through ctypes once per control period (n physics steps).
 // The Python implementation stays the reference: tests/test_arm_native.py holds the two to
 // rounding on M^-1, h, J and on whole runs.
+// One file over 400 lines on purpose: one translation unit (the Pinocchio/Boost headers cost
+// ~35 s per unit to compile), so the step, its kinematics and the C API stay together.
 
 #include <chrono>
 #include <cmath>
