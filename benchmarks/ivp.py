@@ -15,10 +15,10 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from hyforce_mj.contact import KelvinVoigt
-from hyforce_mj.control import SwitchedController
-from hyforce_mj.flows import Flow, LinearGuard
-from hyforce_mj.hybrid import CONTACT, FREE, _cell_guards, _cell_of, _fires, _flow, _linear
+from hyforce_mj.core.contact import KelvinVoigt
+from hyforce_mj.core.control import SwitchedController
+from hyforce_mj.reduced.flows import Flow, LinearGuard
+from hyforce_mj.reduced.hybrid import CONTACT, FREE, _cell_guards, _cell_of, _fires, _flow, _linear
 
 
 @dataclass

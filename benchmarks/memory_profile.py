@@ -5,7 +5,7 @@
     python -m benchmarks.memory_profile --old-decimation      # the pre-fix figure decimation
 
 Every (plant, duration) runs in a fresh child process that does what ``hyforce run`` does
-(``run()`` then ``output.write_run``) and marks the phases in-process: before each phase the
+(``run()`` then ``runfolder.write_run``) and marks the phases in-process: before each phase the
 kernel's peak-RSS counter is reset to the current RSS (``/proc/self/clear_refs`` = 5), after it
 ``VmHWM`` is that phase's peak and ``VmRSS`` what it left behind. Phases:
 
@@ -19,7 +19,7 @@ kernel's peak-RSS counter is reset to the current RSS (``/proc/self/clear_refs``
   own share);
 * ``write``: summary.json, trajectory.csv, jumps.csv (``write_run`` up to the figures);
 * ``decimate``: ``output._decimated`` (the rows the figures draw, <= 50 000);
-* ``figures``: ``output._figures`` (phase.png, timeseries.png).
+* ``figures``: ``runfolder.draw`` (phase.png, timeseries.png).
 
 ``heap_after_simulation_mb``: glibc malloc's bytes in use after the loop (``mallinfo2``), less
 the trace's rows held in memory; a leak in the loop shows there byte for byte, whereas RSS
@@ -117,7 +117,7 @@ def _old_decimated(trace: Any, max_rows: int = 50_000) -> Any:
     """The figure decimation before issue 17: ``b[::k]`` views keep every read-back block."""
     import numpy as np
 
-    from hyforce_mj.trajectory import COLUMNS
+    from hyforce_mj.sim.trajectory import COLUMNS
 
     k = max(1, -(-trace.n // max_rows))
     parts = [b[::k] for b in trace.blocks()] if k > 1 else list(trace.blocks())
@@ -133,8 +133,9 @@ def child(plant: str, duration: float, no_trace: bool, old_decimation: bool) -> 
     import numpy as np  # noqa: F401
     from matplotlib.figure import Figure  # noqa: F401
 
-    from hyforce_mj import output, plots  # noqa: F401
+    from hyforce_mj.io import output  # noqa: F401
     from hyforce_mj.scenario import load
+    from hyforce_mj.viz import plots, runfolder  # noqa: F401
 
     if plant == "arm":
         import hyforce_mj.arm.plant  # noqa: F401
@@ -142,14 +143,14 @@ def child(plant: str, duration: float, no_trace: bool, old_decimation: bool) -> 
 
         if native.mode() != "0":
             native.build()
-    run_mod = importlib.import_module("hyforce_mj.run")  # the module (the package's run is
+    run_mod = importlib.import_module("hyforce_mj.loop.run")  # the module (the package's run is
     ph.end("imports")                                     # the function)
 
     tmp = Path(tempfile.mkdtemp(prefix="hyforce-mem-"))
     sc = load(_scenario(plant, duration, tmp))
     if no_trace:
-        from hyforce_mj import hybrid
-        from hyforce_mj.trajectory import Trace
+        from hyforce_mj.reduced import hybrid
+        from hyforce_mj.sim.trajectory import Trace
 
         class NoRows(Trace):
             """Counts rows, keeps last and max_x1 (the metrics), stores none."""
@@ -183,7 +184,7 @@ def child(plant: str, duration: float, no_trace: bool, old_decimation: bool) -> 
                             "termination": res.solution.termination}
     if not no_trace:
         decimate, figures = (_old_decimated if old_decimation else output._decimated,
-                             output._figures)
+                             runfolder.draw)
 
         def marked_decimate(trace: Any, *a: Any, **k: Any) -> Any:
             ph.end("write")
@@ -197,8 +198,8 @@ def child(plant: str, duration: float, no_trace: bool, old_decimation: bool) -> 
             return r
 
         output._decimated = marked_decimate  # type: ignore[assignment]
-        output._figures = marked_figures  # type: ignore[assignment]
-        output.write_run(res, tmp / "out")
+        runfolder.draw = marked_figures  # type: ignore[assignment]
+        runfolder.write_run(res, tmp / "out")
         with open(tmp / "out" / "trajectory.csv", "rb") as f:  # the last row only
             f.seek(-min(4096, f.seek(0, 2)), 2)
             info["last_t"] = float(f.read().rstrip().rsplit(b"\n", 1)[-1].split(b",")[0])

@@ -130,7 +130,7 @@ def _plural(n: int, word: str) -> str:
 def part_table1(ctx: Context) -> str:
     """Table I: ``hyforce sweep scenarios/paper_nominal.toml --ke 1,...,500``."""
     from hyforce_mj.scenario import SHIPPED, load
-    from hyforce_mj.sweep import SweepParams, sweep
+    from hyforce_mj.studies.sweep import SweepParams, sweep
 
     res = sweep(load(SHIPPED / "paper_nominal.toml"), SweepParams(ke=TABLE1_KE),
                 ctx.out / "table1", ctx.workers, None, ctx.progress)
@@ -154,7 +154,7 @@ def part_table1_arm(ctx: Context) -> str:
     """Table I on the arm (``hyforce sweep scenarios/arm_nominal.toml --ke 5,10,25,50 --tol
     0.01``) beside the reduced model with the same unilateral contact and tolerance."""
     from hyforce_mj.scenario import SHIPPED, load
-    from hyforce_mj.sweep import SweepParams, sweep
+    from hyforce_mj.studies.sweep import SweepParams, sweep
 
     sc = load(SHIPPED / "arm_nominal.toml")
     t0 = time.perf_counter()
@@ -174,8 +174,8 @@ def part_table1_arm(ctx: Context) -> str:
 def mc_markdown(scenario: str, sigma: tuple[float, ...], runs: int, ctx: Context | None,
                 folder: str) -> str:
     """``hyforce montecarlo SCENARIO --sigma ... --runs N`` (the CLI's parameters)."""
-    from hyforce_mj.montecarlo import MCParams, montecarlo
     from hyforce_mj.scenario import SHIPPED, load
+    from hyforce_mj.studies.montecarlo import MCParams, montecarlo
 
     sc = load(SHIPPED / f"{scenario}.toml")
     period = {"sample_time": sc.noise.sample_time} if sc.noise.sample_time > 0 else {}
@@ -216,8 +216,8 @@ def part_calibration(ctx: Context) -> str:
 
 def compare_row(name: str, duration: float) -> str:
     """One row of the compare table (``hyforce compare scenarios/NAME.toml --duration D``)."""
-    from hyforce_mj.compare import compare
     from hyforce_mj.scenario import SHIPPED, load
+    from hyforce_mj.studies.compare import compare
 
     r = compare(load(SHIPPED / f"{name}.toml"), duration=duration)
     d = r["switch_time_diff_max"]
@@ -241,7 +241,7 @@ def part_compare(ctx: Context) -> str:
 
 def headline(name: str) -> str:
     """One shipped scenario's headline numbers (``hyforce run scenarios/NAME.toml``)."""
-    from hyforce_mj.run import run
+    from hyforce_mj.loop.run import run
     from hyforce_mj.scenario import SHIPPED, load
 
     s = run(load(SHIPPED / f"{name}.toml")).summary.to_dict()
@@ -265,7 +265,7 @@ def part_scenarios(ctx: Context) -> str:
 
 
 def part_figures(ctx: Context) -> str:
-    from hyforce_mj import figures
+    from hyforce_mj.viz import figures
 
     table = ctx.out / "table1" / "table.csv"
     made = figures.gallery(ctx.out / "figures", figures.NOMINAL,
@@ -280,7 +280,7 @@ def part_video_frame(ctx: Context) -> str:
     from PIL import Image
 
     from hyforce_mj.scenario import SHIPPED
-    from hyforce_mj.video import VideoOptions, export
+    from hyforce_mj.viz.video import VideoOptions, export
 
     mp4 = ctx.out / "arm_nominal.mp4"  # hyforce video scenarios/arm_nominal.toml --preset pretty
     r = export(SHIPPED / "arm_nominal.toml", mp4, VideoOptions("pretty"), progress=ctx.progress)
@@ -311,8 +311,8 @@ def laws_markdown(ctx: Context, folder: str, plant: str | None = None, sigma: fl
                   runs: int = 1) -> str:
     """``hyforce laws scenarios/paper_nominal.toml --laws LAWS6 [--plant P] [--noise S
     --runs N] --out OUT/folder``: the table (its definitions are the README's prose)."""
-    from hyforce_mj.laws import LawsParams, study, write
     from hyforce_mj.scenario import SHIPPED, load
+    from hyforce_mj.studies.laws import LawsParams, study, write
 
     sc = load(SHIPPED / "paper_nominal.toml")
     res = study(sc, LawsParams(laws=LAWS6, plant=plant, sigma=sigma, runs=runs,
@@ -338,8 +338,8 @@ def part_laws_arm(ctx: Context) -> str:
 
 def _basin(ctx: Context, folder: str, grid: tuple[Any, Any], plant: str | None) -> Any:
     """``hyforce basin scenarios/paper_nominal.toml --x1 .. --x2 .. [--plant arm] --out``."""
-    from hyforce_mj.basin import BasinParams, basin
     from hyforce_mj.scenario import SHIPPED, load
+    from hyforce_mj.studies.basin import BasinParams, basin
 
     params = BasinParams(x1=grid[0], x2=grid[1], plant=plant)
     return basin(load(SHIPPED / "paper_nominal.toml"), params, ctx.out / folder, ctx.workers,
@@ -448,7 +448,7 @@ def part_slide(ctx: Context) -> str:
     """``hyforce slide scenarios/arm_slide_v20_mu0p5.toml --speeds 20,50 --mu 0.2,0.5
     --default-rows``; docs/img/slide_<figure>.png."""
     from hyforce_mj.scenario import SHIPPED, load
-    from hyforce_mj.slide import study, write
+    from hyforce_mj.studies.slide import study, write
 
     name, speeds, mus = SLIDE
 
@@ -489,7 +489,7 @@ def part_box_mc(ctx: Context) -> str:
 
 def part_robust(ctx: Context) -> str:
     """``hyforce design --ke 5:20 --be 0.2:0.4 --fd 5``: the robust design in one row."""
-    from hyforce_mj.robust import robust_design
+    from hyforce_mj.core.robust import robust_design
 
     ke, be, fd = ROBUST
     d = robust_design(ke, be, fd)

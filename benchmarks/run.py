@@ -79,9 +79,9 @@ class ArmBench:
     """The nominal Panda in contact (force mode, t = 3 s), restorable to that exact state."""
 
     def __init__(self, settle_s: float = 3.0) -> None:
-        from hyforce_mj.run import make_plant, run_sampled
+        from hyforce_mj.loop.run import make_plant, run_sampled
         from hyforce_mj.scenario import load
-        from hyforce_mj.sensing import Sensor
+        from hyforce_mj.sim.sensing import Sensor
 
         self.sc = sc = load(ARM)
         self.plant, self.period = make_plant(sc)
@@ -260,7 +260,7 @@ def _reduced_case(ke: float | None) -> Any:
 
 def bench_reduced(reps: int) -> dict[str, Any]:
     from benchmarks.ivp import simulate_ivp
-    from hyforce_mj.hybrid import simulate_exact
+    from hyforce_mj.reduced.hybrid import simulate_exact
 
     out: dict[str, Any] = {}
     worst: list[float] = []
@@ -311,11 +311,11 @@ def bench_reduced(reps: int) -> dict[str, Any]:
 # ---------------------------------------------------------------------------------- 3. sweep
 def bench_sweep(reps: int, quick: bool) -> dict[str, Any]:
     try:
-        sw = importlib.import_module("hyforce_mj.sweep")
+        sw = importlib.import_module("hyforce_mj.studies.sweep")
         sweep, params_cls = sw.sweep, sw.SweepParams
         kes = tuple(float(k) for k in sorted(sw.PAPER))
     except (ImportError, AttributeError) as e:
-        return {"available": False, "reason": f"hyforce_mj.sweep not available ({e})"}
+        return {"available": False, "reason": f"hyforce_mj.studies.sweep not available ({e})"}
     from hyforce_mj.scenario import load
 
     sc = load(REDUCED)
@@ -359,7 +359,7 @@ def _sweep_seconds(sweep: Callable[..., Any], sc: Any, params: Any, workers: int
 
 def _cases(cases: list[Any]) -> int:
     """The sweep's cases computed here, without journal, pool or pickling."""
-    from hyforce_mj.sweep import boundary
+    from hyforce_mj.studies.sweep import boundary
 
     for c in cases:
         boundary(c)
@@ -440,8 +440,8 @@ CEILING_S = 5.0  #: longest of each of the two CPU loops of the machine's ceilin
 
 def _warm_basin() -> None:
     """A Dask worker's imports and a first 2 x 2 map (before the timed runs)."""
-    from hyforce_mj.basin import BasinParams, basin
     from hyforce_mj.scenario import load
+    from hyforce_mj.studies.basin import BasinParams, basin
 
     basin(load(REDUCED), BasinParams(x1=(-40.0, 0.0, 2), x2=(0.0, 100.0, 2)), workers=1,
           figures=False)
@@ -449,7 +449,7 @@ def _warm_basin() -> None:
 
 def _warm_arm() -> None:
     """A Dask worker's imports and a first 50 ms arm run (model load and compile)."""
-    from hyforce_mj.run import run
+    from hyforce_mj.loop.run import run
     from hyforce_mj.scenario import load
 
     run(load(ARM).with_values(run={"duration": 0.05}))
@@ -464,9 +464,9 @@ def _dask_available() -> bool:
 
 
 def bench_basin(reps: int, size: int) -> dict[str, Any]:
-    from hyforce_mj.basin import BLOCK as BASIN_BLOCK
-    from hyforce_mj.basin import BasinParams, basin
     from hyforce_mj.scenario import load
+    from hyforce_mj.studies.basin import BLOCK as BASIN_BLOCK
+    from hyforce_mj.studies.basin import BasinParams, basin
 
     sc = load(REDUCED)
     params = BasinParams(x1=(-40.0, 0.0, size), x2=(0.0, 100.0, size))
@@ -485,7 +485,7 @@ def bench_basin(reps: int, size: int) -> dict[str, Any]:
 
 def bench_arm_sweep(reps: int, kes: tuple[float, ...]) -> dict[str, Any]:
     from hyforce_mj.scenario import load
-    from hyforce_mj.sweep import SweepParams, sweep
+    from hyforce_mj.studies.sweep import SweepParams, sweep
 
     sc = load(ARM)
     params = SweepParams(ke=kes, tol=0.01)
@@ -510,10 +510,10 @@ def bench_arm_sweep(reps: int, kes: tuple[float, ...]) -> dict[str, Any]:
 # ---------------------------------------------------------------------------------- 4. video
 def bench_video(reps: int, quick: bool) -> dict[str, Any]:
     try:
-        vid = importlib.import_module("hyforce_mj.video")
+        vid = importlib.import_module("hyforce_mj.viz.video")
         export_fps, opts_cls = vid.export_fps, vid.VideoOptions
     except (ImportError, AttributeError) as e:
-        return {"available": False, "reason": f"hyforce_mj.video not available ({e})"}
+        return {"available": False, "reason": f"hyforce_mj.viz.video not available ({e})"}
     opts = opts_cls(duration=1.0 if quick else 2.0)
     ratios, exp, bare = [], [], []
     try:

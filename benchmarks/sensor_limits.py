@@ -20,7 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from hyforce_mj.scenario import load
-from hyforce_mj.sensor_limits import bias_threshold, delay_threshold, lowpass_threshold
+from hyforce_mj.studies.sensor_limits import bias_threshold, delay_threshold, lowpass_threshold
 
 SCEN = Path(__file__).resolve().parents[1] / "scenarios"
 

@@ -3,7 +3,7 @@
 A hybrid force law whose measurement is low-pass filtered (first order, time constant
 ``tau`` [s], discretised at the control period): the mode switches with hysteresis on the
 *filtered* force, and the force law uses it too. It follows the ``SampledController``
-protocol (hyforce_mj.control): ``update(t, q, y) -> (q_next, u)`` once per sample, plus
+protocol (hyforce_mj.core.control): ``update(t, q, y) -> (q_next, u)`` once per sample, plus
 optional ``reset()``, ``name`` and ``modes``. The gains come from the paper's design for the
 nominal case. Run: ``python examples/custom_controller.py [SIGMA]`` (force noise [N],
 default 1.0); prints ``key = value`` lines for the reduced model and the Panda.

@@ -27,19 +27,16 @@ run starts. Filming and arm runs on a machine without a display need ``MUJOCO_GL
 ``osmesa``) in the environment before mujoco is first imported; the ``hyforce`` command sets
 it, a script or notebook sets it itself. The functions ``run``, ``design``, ``compare``,
 ``sweep``, ``montecarlo``, ``basin`` and ``video`` share their names with the modules that implement
-them: import a module's other names with ``from hyforce_mj.sweep import Case``.
+them: import a module's other names with ``from hyforce_mj.studies.sweep import Case``.
 """
 
 from __future__ import annotations
 
 from typing import TYPE_CHECKING, Any
 
-from .affine import AffineController, AffineGuard, from_switched
-from .basin import BasinParams, BasinResult, basin
-from .budget import Estimate, LimitError, Limits
-from .compare import CompareResult, compare
-from .contact import SurfaceStep
-from .control import (
+from .core.affine import AffineController, AffineGuard, from_switched
+from .core.contact import SurfaceStep
+from .core.control import (
     Controller,
     Discontinuous,
     ForceLaw,
@@ -49,25 +46,28 @@ from .control import (
     SampledController,
     Threshold,
 )
-from .design import Design, DesignRequest, design
+from .core.design import Design, DesignRequest, design
+from .core.robust import RobustDesign, robust_design
 from .errors import DesignError, HyforceError, InputError, OutputError, RunError, ScenarioError
-from .montecarlo import MCParams, MonteCarloResult, montecarlo
-from .output import write_run
-from .robust import RobustDesign, robust_design
-from .run import RunResult, run
+from .io.table import Table
+from .loop.run import RunResult, run
+from .loop.summary import ArmMetrics, Summary
 from .scenario import Scenario, from_dict, load
-from .sensing import SensorConfig
-from .summary import ArmMetrics, Summary
-from .sweep import SweepParams, SweepResult, sweep
-from .table import Table
-from .trajectory import COLUMNS, Metrics
+from .sim.budget import Estimate, LimitError, Limits
+from .sim.sensing import SensorConfig
+from .sim.trajectory import COLUMNS, Metrics
+from .studies.basin import BasinParams, BasinResult, basin
+from .studies.compare import CompareResult, compare
+from .studies.montecarlo import MCParams, MonteCarloResult, montecarlo
+from .studies.sweep import SweepParams, SweepResult, sweep
 from .version import __version__
-from .video import VideoOptions, VideoResult
-from .video import export as video
+from .viz.runfolder import write_run
+from .viz.video import VideoOptions, VideoResult
+from .viz.video import export as video
 
 if TYPE_CHECKING:
     from .arm.calibration import Calibration, calibrate
-    from .arm.config import ArmConfig
+    from .scenario.arm import ArmConfig
 
 __all__ = [
     "AffineController", "AffineGuard", "COLUMNS", "ArmConfig", "ArmMetrics", "BasinParams",
@@ -85,7 +85,7 @@ __all__ = [
 _LAZY = {  # name -> module: importing these imports mujoco and pinocchio
     "calibrate": "hyforce_mj.arm.calibration",
     "Calibration": "hyforce_mj.arm.calibration",
-    "ArmConfig": "hyforce_mj.arm.config",
+    "ArmConfig": "hyforce_mj.scenario.arm",
 }
 
 

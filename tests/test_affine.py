@@ -21,8 +21,8 @@ import pytest
 from scipy.integrate import solve_ivp
 
 import hyforce_mj as hy
-from hyforce_mj.affine import AffineController, from_switched
-from hyforce_mj.hybrid import simulate_exact
+from hyforce_mj.core.affine import AffineController, from_switched
+from hyforce_mj.reduced.hybrid import simulate_exact
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -57,7 +57,7 @@ def test_modify_and_run_a_path(nominal: hy.Scenario) -> None:
 
 def _json(obj: dict) -> dict:
     """As written to and read from a JSON file (tuples become lists)."""
-    from hyforce_mj.results import dumps
+    from hyforce_mj.io.results import dumps
 
     return json.loads(dumps(obj))
 
@@ -172,7 +172,7 @@ def test_design_by_keywords() -> None:
 
 def test_in_memory_tables() -> None:
     sc = hy.load(NOMINAL).with_values(run={"duration": 2.0})
-    from hyforce_mj.montecarlo import MCTask, task_scenario
+    from hyforce_mj.studies.montecarlo import MCTask, task_scenario
 
     params = hy.MCParams(sigma=(0.5,), runs=2, laws=("hybrid",))
     mc = hy.montecarlo(sc, params, workers=1)

@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 
 from hyforce_mj.cli import main
-from hyforce_mj.compare import compare
 from hyforce_mj.scenario import load
+from hyforce_mj.studies.compare import compare
 
 ARM = Path(__file__).resolve().parents[1] / "scenarios/arm_nominal.toml"
 
@@ -79,7 +79,7 @@ def test_every_shipped_scenario_compares(name: str) -> None:
 
 def test_rows_are_aligned_by_instant() -> None:
     """A jump's two rows at one instant count once (the later, post-jump row)."""
-    from hyforce_mj.compare import _on_grid
+    from hyforce_mj.studies.compare import _on_grid
 
     k, rows = _on_grid(np.array([[0.0, 0, 1.0], [1e-3, 0, 2.0], [1e-3, 1, 2.0], [2e-3, 1, 3.0]]),
                        1e-3)
@@ -109,8 +109,8 @@ def test_compare_result_is_typed_and_keeps_the_dict() -> None:
     """CompareResult of two identical sampled reduced runs (no arm): every difference 0, the
     counts the run's own; ``to_dict`` is the old dict key for key, ``res[key]`` still works."""
     import hyforce_mj as hy
-    from hyforce_mj.compare import CompareResult, agreement
-    from hyforce_mj.run import run
+    from hyforce_mj.loop.run import run
+    from hyforce_mj.studies.compare import CompareResult, agreement
 
     sc = load(ARM).with_values(plant={"kind": "reduced"}, run={"duration": 1.0})
     a, b = (run(sc, plant="reduced", period=1e-3) for _ in range(2))
@@ -171,7 +171,7 @@ def test_calibrate_cli(capsys) -> None:
 
 def test_arm_timestep_too_large_for_stiffness_is_refused() -> None:
     from hyforce_mj.errors import InputError
-    from hyforce_mj.run import run
+    from hyforce_mj.loop.run import run
 
     sc = load(ARM).with_values(environment={"ke": 500.0}, controller={"gamma1": None},
                                arm={"timestep": 0.002, "control_period": 0.002},

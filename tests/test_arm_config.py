@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from hyforce_mj.arm.config import ArmConfig, arm_config_from_dict, tilted_normal
 from hyforce_mj.arm.plant import ArmPlant
 from hyforce_mj.errors import InputError, RunError, ScenarioError
+from hyforce_mj.scenario.arm import ArmConfig, arm_config_from_dict, tilted_normal
 from hyforce_mj.units import mass_from_si
 
 

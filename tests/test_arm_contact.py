@@ -5,10 +5,10 @@ from __future__ import annotations
 import pytest
 
 from hyforce_mj.arm.calibration import calibrate
-from hyforce_mj.arm.config import ArmConfig
 from hyforce_mj.arm.contact import CONTACT_IMPEDANCE, contact_inverse_mass
 from hyforce_mj.arm.model import build_world
 from hyforce_mj.arm.plant import ArmPlant
+from hyforce_mj.scenario.arm import ArmConfig
 
 KE_VALUES = [1.0, 5.0, 10.0, 25.0, 50.0, 100.0, 200.0, 500.0]
 

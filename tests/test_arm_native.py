@@ -20,11 +20,11 @@ import pinocchio as pin
 import pytest
 
 from hyforce_mj.arm import native
-from hyforce_mj.arm.config import ArmConfig
 from hyforce_mj.arm.plant import ArmPlant
 from hyforce_mj.errors import RunError
-from hyforce_mj.run import run
+from hyforce_mj.loop.run import run
 from hyforce_mj.scenario import load
+from hyforce_mj.scenario.arm import ArmConfig
 
 ROOT = Path(__file__).resolve().parents[1]
 pytestmark = pytest.mark.skipif(native.mode() == "0", reason="HYFORCE_NATIVE=0")

@@ -7,8 +7,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from hyforce_mj.arm.config import ArmConfig
 from hyforce_mj.arm.model import build_world
+from hyforce_mj.scenario.arm import ArmConfig
 
 
 def _rel(a: np.ndarray, b: np.ndarray) -> float:

@@ -20,12 +20,12 @@ import pytest
 
 from hyforce_mj.arm.model import plate_rotation
 from hyforce_mj.arm.sliding import samples
-from hyforce_mj.arm.task import Motion, TaskConfig, ramp_profile, task_config_from_dict
-from hyforce_mj.compare import compare
 from hyforce_mj.errors import InputError, ScenarioError
-from hyforce_mj.run import run
+from hyforce_mj.loop.run import run
 from hyforce_mj.scenario import from_dict, load
-from hyforce_mj.slide import Case, run_case
+from hyforce_mj.scenario.task import Motion, TaskConfig, ramp_profile, task_config_from_dict
+from hyforce_mj.studies.compare import compare
+from hyforce_mj.studies.slide import Case, run_case
 
 ROOT = Path(__file__).resolve().parents[1]
 SLIDE = ROOT / "scenarios" / "arm_slide_v50_mu0p5.toml"
@@ -344,7 +344,7 @@ def test_frictionless_slide_matches_the_reduced_model() -> None:
 def test_false_release_definition() -> None:
     """A switch q 1 -> 0 counts as a false release only while the true x1 >= 0."""
     from hyforce_mj.arm.sliding import false_releases
-    from hyforce_mj.trajectory import Jump, Solution, Trace
+    from hyforce_mj.sim.trajectory import Jump, Solution, Trace
 
     tr = Trace()
     for t, x1 in ((0.0, -0.1), (1.0, 0.2), (2.0, -0.05)):
@@ -358,7 +358,7 @@ def test_false_release_definition() -> None:
 def test_run_folder_summary_has_the_sliding_block(tmp_path: Path) -> None:
     import json
 
-    from hyforce_mj.output import write_run
+    from hyforce_mj.viz.runfolder import write_run
 
     res = run(_sc(run={"duration": 3.0}, task={"length": 30.0}))
     write_run(res, tmp_path / "r")
@@ -376,7 +376,7 @@ def test_run_folder_summary_has_the_sliding_block(tmp_path: Path) -> None:
 def test_study_writes_tables_and_figures(tmp_path: Path) -> None:
     from PIL import Image
 
-    from hyforce_mj.slide import ROW_KEYS, study, write
+    from hyforce_mj.studies.slide import ROW_KEYS, study, write
 
     st = study(_sc(task={"length": 15.0, "settle": 0.5, "speed": 30.0}), speeds=(30.0,),
                mus=(0.5,))
@@ -417,8 +417,8 @@ def test_study_writes_tables_and_figures(tmp_path: Path) -> None:
 
 
 def test_natural_inertia_with_friction_is_refused() -> None:
-    from hyforce_mj.arm.config import ArmConfig
     from hyforce_mj.arm.plant import ArmPlant
+    from hyforce_mj.scenario.arm import ArmConfig
 
     with pytest.raises(ScenarioError, match="environment.mu.*shaped"):
         ArmPlant(ArmConfig(inertia="natural"), ke=10.0, be=0.3, mu=0.3)

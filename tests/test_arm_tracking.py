@@ -14,8 +14,8 @@ import pytest
 from scipy.linalg import expm
 from scipy.optimize import brentq
 
-from hyforce_mj.arm.config import ArmConfig, tilted_normal
 from hyforce_mj.arm.plant import ArmPlant
+from hyforce_mj.scenario.arm import ArmConfig, tilted_normal
 
 KP, KD, X1D, FD, BE, M = 2.0, 0.5, 1.58, 5.0, 0.3, 1.0
 T_CTRL, DURATION, X0 = 1e-3, 2.5, -1.0

@@ -13,10 +13,10 @@ import numpy as np
 import pytest
 
 import hyforce_mj as hy
-from hyforce_mj import certificate
-from hyforce_mj.basin import CSV_COLUMNS, STATUS, centres, classify
 from hyforce_mj.cli import main
-from hyforce_mj.trajectory import BOUNCE_DEFINITION, Metrics
+from hyforce_mj.sim.trajectory import BOUNCE_DEFINITION, Metrics
+from hyforce_mj.studies.basin import CSV_COLUMNS, STATUS, centres, classify
+from hyforce_mj.studies.lawset import certificate_of
 
 ROOT = Path(__file__).resolve().parents[1]
 NOMINAL = ROOT / "scenarios" / "paper_nominal.toml"
@@ -60,7 +60,7 @@ def test_classes_in_their_stated_order():
 def test_certified_set_lies_in_contact_and_above_gamma1(sc):
     """Sample the boundary of the certified ellipse: x1 > 0 and fc > gamma1 everywhere, and
     the level equals half the tangency level found by brute force over the ellipse family."""
-    c = certificate.for_scenario(sc)
+    c = certificate_of(sc)
     assert c is not None
     P = np.array(c.P)
     ke, be, g1 = sc.environment.ke, sc.environment.be, sc.controller.gamma1
@@ -84,7 +84,7 @@ def test_certified_set_lies_in_contact_and_above_gamma1(sc):
     # the nominal design: r_max = 0.368 (EQUATIONS.md); gamma1 = 0.61 <= gamma1_max = 0.7087,
     # whose line is tangent to L(r_max), so r_max binds
     assert c.r_max == pytest.approx(0.368, abs=5e-4) and c.r_cert == c.r_max
-    assert certificate.for_scenario(sc.with_values(noise={"force_std": 0.1,
+    assert certificate_of(sc.with_values(noise={"force_std": 0.1,
                                                           "sample_time": 1e-3})) is None
 
 
@@ -275,8 +275,8 @@ def test_run_stop_ends_at_the_first_sample_and_keeps_the_prefix(sc):
 def test_map_estimated_and_refused_before_any_run(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     """The map's total (laws x starts full-length runs) is checked before the first run: over
     --max-runs it is refused in one line naming the grid, exit 2, nothing written."""
-    from hyforce_mj.basin import estimate
-    from hyforce_mj.budget import estimate_run
+    from hyforce_mj.sim.budget import estimate_run
+    from hyforce_mj.studies.basin import estimate
 
     sc = hy.load("paper_nominal")
     p = hy.BasinParams(x1=(-5.0, 0.0, 4), x2=(0.0, 20.0, 5), laws=("hybrid", "threshold"))

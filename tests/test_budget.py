@@ -10,7 +10,8 @@ from pathlib import Path
 import pytest
 
 import hyforce_mj as hy
-from hyforce_mj.budget import (
+from hyforce_mj.cli import main
+from hyforce_mj.sim.budget import (
     FIXED_BYTES,
     NO_LIMITS,
     Estimate,
@@ -21,7 +22,6 @@ from hyforce_mj.budget import (
     size,
     sweep_runs_bound,
 )
-from hyforce_mj.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
 SC = ROOT / "scenarios"
@@ -102,7 +102,7 @@ def test_sweep_runs_bound_by_hand() -> None:
 
 
 def test_a_sweep_stays_within_its_bound() -> None:
-    from hyforce_mj.sweep import estimate
+    from hyforce_mj.studies.sweep import estimate
 
     sc = hy.load(SC / "paper_nominal.toml").with_values(run={"duration": 5.0})
     params = hy.SweepParams(ke=(10.0, 50.0), laws=("hybrid",))
@@ -120,7 +120,7 @@ def test_sweep_upper_bound_counts_the_reruns_on_the_arm() -> None:
     """The arm at 1 ms control, 0.25 ms physics, D = 2 s: a start costs 8000 steps and 2001
     rows at D; with its reruns sum_k 8000 * 2**k = 127 * 8000 steps and 127 * 2000 + 7 rows,
     its largest run 64 * 2000 + 1 rows. The limits check the estimate, not the bound."""
-    from hyforce_mj.sweep import estimate
+    from hyforce_mj.studies.sweep import estimate
 
     sc = hy.load(SC / "arm_nominal.toml").with_values(run={"duration": 2.0})
     params = hy.SweepParams(ke=(10.0,), laws=("hybrid",), tol=0.01)
@@ -139,7 +139,7 @@ def test_sweep_upper_bound_counts_the_reruns_on_the_arm() -> None:
 
 
 def test_montecarlo_estimate() -> None:
-    from hyforce_mj.montecarlo import estimate
+    from hyforce_mj.studies.montecarlo import estimate
 
     sc = hy.load(SC / "paper_nominal.toml").with_values(run={"duration": 2.0})
     p = hy.MCParams(sigma=(0.5, 1.0), runs=3)  # 2 laws x 2 sigma x 3 runs of 2001 samples
@@ -255,7 +255,7 @@ def test_compare_and_calibrate_take_the_limit_flags(argv: list[str], line: str, 
 def test_slide_checks_its_total_before_the_arm_runs(tmp_path: Path, capsys) -> None:
     """The default study: speeds 20, 50 x mu 0, 0.2, 0.5 slides and 3 static presses (9 arm
     runs of D at 0.25 ms) and the reduced twin: 10 runs, 9 * D/0.25 ms physics steps."""
-    from hyforce_mj.slide import _check, duration_for
+    from hyforce_mj.studies.slide import _check, duration_for
 
     path = SC / "arm_slide_v20_mu0p5.toml"
     d = duration_for(_check(hy.load(path), (20.0, 50.0), (0.2, 0.5)), (20.0, 50.0))

@@ -44,8 +44,8 @@ def test_calibration_holds(ke: float) -> None:
 
 
 def test_compare_nominal_within_bounds() -> None:
-    from hyforce_mj.compare import compare
     from hyforce_mj.scenario import load
+    from hyforce_mj.studies.compare import compare
 
     r = compare(load(ARM).with_values(run={"duration": 3.0}))
     assert r["switches"]["arm"] == r["switches"]["reduced"] == 1
@@ -69,7 +69,7 @@ def test_one_second_video(tmp_path: Path) -> None:
 
 def test_native_matches_python_reference() -> None:
     from hyforce_mj.arm import native
-    from hyforce_mj.run import run
+    from hyforce_mj.loop.run import run
     from hyforce_mj.scenario import load
 
     if native.mode() == "0" or native.compiler() is None:

@@ -64,7 +64,7 @@ def test_affine_run_folder_draws_the_law_from_summary_json(tmp_path: Path, monke
     """phase.png of an affine run (write_run, and hyforce plot from the saved folder) is drawn
     from summary.json's resolved law: its mode names, the law rebuilt with the same guards,
     the run's contact (the arm's unilateral); the built-in laws get neither."""
-    from hyforce_mj import output, plots
+    from hyforce_mj.viz import plots, runfolder
 
     calls: list[dict] = []
     real = plots.phase_portrait
@@ -77,13 +77,13 @@ def test_affine_run_folder_draws_the_law_from_summary_json(tmp_path: Path, monke
     sc = hy.load("law_guarded").with_values(run={"duration": 2.0})
     hy.write_run(hy.run(sc), tmp_path / "g")
     assert (tmp_path / "g" / "phase.png").stat().st_size > 10_000
-    assert output.plot_run(tmp_path / "g")[0].name == "phase.png"
+    assert runfolder.plot_run(tmp_path / "g")[0].name == "phase.png"
     for kw in calls:
         assert kw["modes"] == ["approach", "hold"] and kw["contact"] == "bilateral"
         assert kw["law"].to_tables() == sc.affine.to_tables()
     summary = json.loads((tmp_path / "g" / "summary.json").read_text())
     summary["plant"] = "arm"
-    output._figures(tmp_path / "g", np.zeros((0, 8)), summary)
+    runfolder.draw(tmp_path / "g", np.zeros((0, 8)), summary)
     assert calls[-1]["contact"] == "unilateral"
     hy.write_run(hy.run(hy.load("paper_nominal").with_values(run={"duration": 1.0})), tmp_path / "n")
     assert calls[-1]["law"] is None and calls[-1]["modes"] is None

@@ -18,7 +18,7 @@ import pytest
 
 from hyforce_mj.cli import main
 from hyforce_mj.errors import InputError
-from hyforce_mj.outfolder import MANIFEST, claim, ours, writing
+from hyforce_mj.io.outfolder import MANIFEST, claim, ours, writing
 
 ROOT = Path(__file__).resolve().parents[1]
 NOMINAL = str(ROOT / "scenarios" / "paper_nominal.toml")

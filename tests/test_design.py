@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from hyforce_mj.design import DesignRequest, design, lyapunov_matrix, q_matrix
+from hyforce_mj.core.design import DesignRequest, design, lyapunov_matrix, q_matrix
 from hyforce_mj.errors import DesignError
 
 NOMINAL = DesignRequest(ke=10.0, be=0.3, fd=5.0)

@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 
 import hyforce_mj as hy
-from hyforce_mj import figures
 from hyforce_mj.cli import main
 from hyforce_mj.errors import InputError
+from hyforce_mj.viz import figures
 
 PNG = b"\x89PNG\r\n\x1a\n"
 
@@ -128,7 +128,7 @@ def test_position_lyapunov_decreases_along_the_position_loop() -> None:
     free flight and contact), zero at the in-contact equilibrium (xP, 0)."""
     from scipy.integrate import solve_ivp
 
-    from hyforce_mj.plots import position_lyapunov
+    from hyforce_mj.viz.plots import position_lyapunov
 
     des = hy.design(ke=10.0, be=0.3, fd=5.0)
     view = {"kp": 2.0, "x1d": des.x1d, "xP": des.xP}
@@ -152,8 +152,8 @@ def test_design_drawing_closed_ellipse_and_legend(sc) -> None:
     neither gamma lines nor V_F."""
     from matplotlib.figure import Figure
 
-    from hyforce_mj.plots import design_limits, draw_design, ellipse_box, tangent_velocity
-    from hyforce_mj.summary import design_view
+    from hyforce_mj.loop.summary import design_view
+    from hyforce_mj.viz.plots import design_limits, draw_design, ellipse_box, tangent_velocity
 
     des = design_view(sc)
     x0, x1, y0, y1 = ellipse_box(des)
@@ -174,7 +174,7 @@ def test_design_drawing_closed_ellipse_and_legend(sc) -> None:
 
 
 def test_runs_of_other_designs_draw_no_design(sc, tmp_path: Path) -> None:
-    from hyforce_mj.summary import design_view
+    from hyforce_mj.loop.summary import design_view
 
     a = design_view(sc)
     assert figures.same_design(a, dict(a))
@@ -239,8 +239,8 @@ def test_affine_equilibria_closed_form() -> None:
     10/20 = 0.5 mm (fc = 5 N), retract at -8/4 = -2 mm in free flight; a push mode
     u = 20 x1 + 1 at -1/20 mm, unstable; u = fc - 20 x2 rests anywhere. Each point is a zero
     of the closed loop's u - fc, and the unilateral contact gives the same list."""
-    from hyforce_mj.affine import Affine, AffineController, Measurement
-    from hyforce_mj.plots import affine_equilibria
+    from hyforce_mj.core.affine import Affine, AffineController, Measurement
+    from hyforce_mj.viz.plots import affine_equilibria
 
     sc = _softland()
     law = sc.affine
@@ -265,7 +265,7 @@ def test_affine_runs_settle_at_the_drawn_equilibria() -> None:
     """A long exact run settles at the equilibrium of the mode it ends in: approach -> land ->
     force from x1 = -1 mm ends at rest at 0.5 mm (5 N); started in retract at -1 mm it ends at
     -2 mm in free flight."""
-    from hyforce_mj.plots import affine_equilibria
+    from hyforce_mj.viz.plots import affine_equilibria
 
     sc = _softland()
     law = sc.affine
@@ -284,8 +284,8 @@ def test_affine_phase_portrait_draws_its_own_modes_and_equilibria() -> None:
     on it), not the built-in laws' (fd/ke, 0) and (xP, 0); arcs coloured by mode name."""
     from matplotlib.colors import to_rgba
 
-    from hyforce_mj.plots import phase_figure
-    from hyforce_mj.summary import design_view
+    from hyforce_mj.loop.summary import design_view
+    from hyforce_mj.viz.plots import phase_figure
 
     sc = _softland().with_values(run={"duration": 12.0})
     res = hy.run(sc)
@@ -309,8 +309,8 @@ def test_affine_phase_portrait_draws_its_own_modes_and_equilibria() -> None:
 
 def test_built_in_portrait_keeps_its_drawing(sc) -> None:
     """The built-in laws keep their drawing: modes by index, (xP, 0) and (fd/ke, 0)."""
-    from hyforce_mj.plots import phase_figure
-    from hyforce_mj.summary import design_view
+    from hyforce_mj.loop.summary import design_view
+    from hyforce_mj.viz.plots import phase_figure
 
     res = hy.run(sc.with_values(run={"duration": 3.0}))
     ax = phase_figure([(res.data, "n")], design_view(sc)).axes[0]
@@ -323,7 +323,7 @@ def test_built_in_portrait_keeps_its_drawing(sc) -> None:
 def test_mode_colours_by_name() -> None:
     """The same name has the same colour in every law; approach and position blue, force red
     (the built-in laws' colours by index); two modes of one law never share one."""
-    from hyforce_mj.plots import MODE_COLOURS, mode_colours
+    from hyforce_mj.viz.plots import MODE_COLOURS, mode_colours
 
     assert mode_colours(["position", "force"]) == [MODE_COLOURS[0], MODE_COLOURS[1]]
     a = mode_colours(["approach", "land", "force"])
@@ -358,7 +358,7 @@ def test_run_stopped_before_the_surface_no_layout_warning_one_line(tmp_path: Pat
 def test_runs_figure_of_affine_folders(tmp_path: Path, monkeypatch) -> None:
     """runs.png (figures.from_runs) draws an affine law as itself when every folder ran it,
     nothing of a design when the folders ran different affine laws."""
-    from hyforce_mj import plots
+    from hyforce_mj.viz import plots
 
     calls: list[dict] = []
     real = plots.phase_portrait

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy.linalg import expm
 
-from hyforce_mj.flows import Flow, LinearGuard, first_crossing
+from hyforce_mj.reduced.flows import Flow, LinearGuard, first_crossing
 
 CASES = [
     (2.0, 0.5, 3.2),        # under-damped free position loop
@@ -109,9 +109,9 @@ def test_grid_basis_equals_state(a0: float, a1: float, b0: float, dt: float) -> 
 def test_grid_rows_in_contact_equal_the_closed_form() -> None:
     """simulate_exact's grid rows (transfer products) in a contact cell, force mode, against
     the closed form sample by sample: x1, x2, the force ke*x1 + be*x2 and u."""
-    from hyforce_mj.contact import KelvinVoigt
-    from hyforce_mj.control import ForceLaw, HybridHysteresis, PositionPD
-    from hyforce_mj.hybrid import simulate_exact
+    from hyforce_mj.core.contact import KelvinVoigt
+    from hyforce_mj.core.control import ForceLaw, HybridHysteresis, PositionPD
+    from hyforce_mj.reduced.hybrid import simulate_exact
 
     ke, be, kf, fd = 10.0, 0.3, 40.0, 5.0
     c = HybridHysteresis(PositionPD(2.0, 0.5, 1.6), ForceLaw(kf, fd), gamma1=0.6, gamma2=2.0)

@@ -7,10 +7,10 @@ import pytest
 from reference import Params, simulate
 from scipy.linalg import expm
 
-from hyforce_mj.contact import KelvinVoigt
-from hyforce_mj.control import Discontinuous, ForceLaw, HybridHysteresis, PositionPD, Threshold
-from hyforce_mj.design import DesignRequest, design
-from hyforce_mj.hybrid import ReducedPlant, simulate_exact
+from hyforce_mj.core.contact import KelvinVoigt
+from hyforce_mj.core.control import Discontinuous, ForceLaw, HybridHysteresis, PositionPD, Threshold
+from hyforce_mj.core.design import DesignRequest, design
+from hyforce_mj.reduced.hybrid import ReducedPlant, simulate_exact
 
 
 def _controller(p: Params):

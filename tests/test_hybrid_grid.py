@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 from scipy.linalg import expm
 
-from hyforce_mj.contact import KelvinVoigt
-from hyforce_mj.control import ForceLaw, HybridHysteresis, PositionPD
-from hyforce_mj.hybrid import simulate_exact
+from hyforce_mj.core.contact import KelvinVoigt
+from hyforce_mj.core.control import ForceLaw, HybridHysteresis, PositionPD
+from hyforce_mj.reduced.hybrid import simulate_exact
 
 
 @pytest.mark.parametrize(("kp", "kd", "duration", "dt"), [

@@ -1,4 +1,4 @@
-"""The law comparison (issue 13, item 4): hyforce_mj.laws and the ``hyforce laws`` verb."""
+"""The law comparison (issue 13, item 4): hyforce_mj.studies.laws and the ``hyforce laws`` verb."""
 
 from __future__ import annotations
 
@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 
 import hyforce_mj as hy
-from hyforce_mj.laws import LawsParams, law_scenario, metrics, study
-from hyforce_mj.run import RunResult
-from hyforce_mj.trajectory import Solution, Trace
+from hyforce_mj.loop.run import RunResult
+from hyforce_mj.sim.trajectory import Solution, Trace
+from hyforce_mj.studies.laws import LawsParams, law_scenario, metrics, study
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -154,7 +154,7 @@ def test_the_scenarios_noise_and_sensor_are_what_the_study_says(nominal: hy.Scen
     laws.md and the figure's title say so (never "no noise"), the rows' sigma is the
     scenario's, and the rms after is that of the scenario's own run (and not the
     noise-free one's)."""
-    from hyforce_mj.laws import title, write
+    from hyforce_mj.studies.laws import title, write
 
     sc = nominal.with_values(noise={"force_std": 0.5, "sample_time": 1e-3, "seed": 1},
                              sensor=NOISY_SENSOR)
@@ -200,7 +200,7 @@ def test_lawset_names_refusals_and_notes(nominal: hy.Scenario, tmp_path: Path) -
     """The study laws: 'affine' is a scenario's own affine law (refused on a built-in one,
     naming the field), two law files of one stem are refused, and a law file's note lists
     exactly its unused keys that differ from the scenario (given, or the default)."""
-    from hyforce_mj.lawset import check_laws, unused, with_law
+    from hyforce_mj.studies.lawset import check_laws, unused, with_law
 
     with pytest.raises(hy.InputError) as e:
         with_law(nominal.raw, "affine", field="montecarlo.laws")

@@ -19,10 +19,11 @@ import psutil
 import pytest
 import tomli_w
 
-from hyforce_mj import output
-from hyforce_mj.output import _decimated
-from hyforce_mj.run import run
-from hyforce_mj.trajectory import Trace
+from hyforce_mj.io import output
+from hyforce_mj.io.output import _decimated
+from hyforce_mj.loop.run import run
+from hyforce_mj.sim.trajectory import Trace
+from hyforce_mj.viz import runfolder
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -165,7 +166,7 @@ def test_result_writing_memory_does_not_grow_with_the_trace(
     would add 1.5 MB; tracemalloc counts bytes exactly (no noise). The figures themselves are
     left out here (their input is the <= 50 000 decimated rows; the arm test above covers
     their RSS)."""
-    monkeypatch.setattr(output, "_figures", lambda *a, **k: [])
+    monkeypatch.setattr(runfolder, "draw", lambda *a, **k: [])
     res = run(ROOT / "scenarios" / "paper_nominal.toml")
     res.summary  # noqa: B018 -- computed before the trace is swapped (cached)
     peaks = []
@@ -174,7 +175,7 @@ def test_result_writing_memory_does_not_grow_with_the_trace(
         gc.collect()
         tracemalloc.start()
         base = tracemalloc.get_traced_memory()[0]
-        output.write_run(res, tmp_path / f"r{n}")
+        runfolder.write_run(res, tmp_path / f"r{n}")
         peaks.append((tracemalloc.get_traced_memory()[1] - base) / 2**20)
         tracemalloc.stop()
         with open(tmp_path / f"r{n}" / "trajectory.csv", "rb") as f:

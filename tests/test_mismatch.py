@@ -14,12 +14,12 @@ from typing import Any
 import numpy as np
 import pytest
 
-from hyforce_mj.design import DesignRequest, design
+from hyforce_mj.core.design import DesignRequest, design
+from hyforce_mj.core.robust import robust_design
 from hyforce_mj.errors import DesignError, ScenarioError
-from hyforce_mj.output import write_run
-from hyforce_mj.robust import robust_design
-from hyforce_mj.run import run
+from hyforce_mj.loop.run import run
 from hyforce_mj.scenario import from_dict, load, to_dict
+from hyforce_mj.viz.runfolder import write_run
 
 SCEN = Path(__file__).resolve().parents[1] / "scenarios"
 FD = 5.0
@@ -204,7 +204,7 @@ def test_sweep_certifies_on_the_true_surface() -> None:
     (35.95, 40.30)) the true equilibrium is, and a start 1 mm out is clean at D."""
     from dataclasses import replace
 
-    from hyforce_mj.sweep import case_scenario, certified, classify
+    from hyforce_mj.studies.sweep import case_scenario, certified, classify
 
     raw = load(SCEN / "mismatch_ke25.toml").raw
     for ke, inside in ((20.0, False), (10.0, True), (10.5, True)):

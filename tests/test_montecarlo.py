@@ -12,7 +12,7 @@ import pytest
 
 import hyforce_mj as hy
 from hyforce_mj.cli import main
-from hyforce_mj.montecarlo import MCTask, one_run, run_seed
+from hyforce_mj.studies.montecarlo import MCTask, one_run, run_seed
 
 ROOT = Path(__file__).resolve().parents[1]
 NOMINAL = ROOT / "scenarios" / "paper_nominal.toml"
@@ -118,7 +118,7 @@ def test_surface_box_draws_the_truth_and_keeps_the_design(sc, tmp_path) -> None:
     fc = fd (any ke) puts the final x1 at fd/ke_true."""
     import numpy as np
 
-    from hyforce_mj.montecarlo import surface
+    from hyforce_mj.studies.montecarlo import surface
 
     params = hy.MCParams(sigma=(0.0,), runs=4, laws=("hybrid",), seed=5,
                          ke_range=(5.0, 20.0), be_range=(0.2, 0.4))
@@ -136,7 +136,7 @@ def test_surface_box_draws_the_truth_and_keeps_the_design(sc, tmp_path) -> None:
         assert rec["final_x1"] == pytest.approx(5.0 / s["ke"], rel=1e-6)
         assert rec["final_fc"] == pytest.approx(5.0, rel=1e-6)
     task_sc = hy.load(NOMINAL)  # the gains are those of ke = 10, not of the drawn surface
-    from hyforce_mj.montecarlo import task_scenario
+    from hyforce_mj.studies.montecarlo import task_scenario
 
     drawn = task_scenario(MCTask(short.raw, "hybrid", 0, 0, params))
     assert drawn.controller.kf == task_sc.controller.kf
@@ -153,7 +153,7 @@ def test_surface_box_cli_flags(capsys, tmp_path) -> None:
 def test_time_rms_counts_time_not_rows() -> None:
     """A jump's two rows at one instant weigh nothing: the rows of a chattering run would
     otherwise pull the RMS towards the force at the switching instants."""
-    from hyforce_mj.trajectory import time_rms
+    from hyforce_mj.sim.trajectory import time_rms
 
     t = np.linspace(0.0, 1.0, 11)
     e = np.full(11, 0.3)

@@ -19,7 +19,7 @@ from typing import Any
 import pytest
 
 import hyforce_mj as hy
-import hyforce_mj.output
+import hyforce_mj.io.output
 from hyforce_mj.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -130,7 +130,7 @@ def _full_open(file: Any, mode: str = "r", *a: Any, **k: Any) -> Any:
 def test_disk_fills_while_writing_the_run_folder(tmp_path: Path, capsys, monkeypatch) -> None:
     sc = _short(tmp_path)
     out = tmp_path / "res"
-    monkeypatch.setattr(hyforce_mj.output, "open", _full_open, raising=False)
+    monkeypatch.setattr(hyforce_mj.io.output, "open", _full_open, raising=False)
     assert main(["run", sc, "--out", str(out)]) == 3
     assert _one_line(capsys) == (f"hyforce: error: cannot write {out}/trajectory.csv: No space "
                                  f"left on device; {out} left as it was")
@@ -143,7 +143,7 @@ def test_disk_full_keeps_the_previous_folder_whole(tmp_path: Path, capsys, monke
     assert main(["run", sc, "--out", str(out)]) == 0
     before = {p.name: p.read_bytes() for p in out.iterdir()}
     capsys.readouterr()
-    monkeypatch.setattr(hyforce_mj.output, "open", _full_open, raising=False)
+    monkeypatch.setattr(hyforce_mj.io.output, "open", _full_open, raising=False)
     assert main(["run", sc, "--out", str(out)]) == 3
     assert "No space left on device" in _one_line(capsys)
     assert {p.name: p.read_bytes() for p in out.iterdir()} == before
@@ -152,7 +152,7 @@ def test_disk_full_keeps_the_previous_folder_whole(tmp_path: Path, capsys, monke
 
 def test_write_run_raises_output_error(tmp_path: Path, monkeypatch) -> None:
     res = hy.run(_short(tmp_path))
-    monkeypatch.setattr(hyforce_mj.output, "open", _full_open, raising=False)
+    monkeypatch.setattr(hyforce_mj.io.output, "open", _full_open, raising=False)
     with pytest.raises(hy.OutputError) as e:
         hy.write_run(res, tmp_path / "r")
     assert e.value.path == str(tmp_path / "r" / "trajectory.csv")
@@ -160,7 +160,7 @@ def test_write_run_raises_output_error(tmp_path: Path, monkeypatch) -> None:
 
 
 def test_disk_fills_while_journaling_a_study(tmp_path: Path, capsys, monkeypatch) -> None:
-    import hyforce_mj.executor as ex
+    import hyforce_mj.studies.executor as ex
 
     def write(fd: int, data: bytes) -> int:
         if b'"type":"record"' in data:

@@ -10,10 +10,10 @@ from pathlib import Path
 import pytest
 
 import hyforce_mj as hy
-from hyforce_mj import figures
 from hyforce_mj.cli import build_parser, main
 from hyforce_mj.cli.progress import count_bar, enabled, fraction_bar
-from hyforce_mj.compare import _scaled
+from hyforce_mj.studies.compare import _scaled
+from hyforce_mj.viz import figures
 
 
 class _Tty(io.StringIO):
@@ -80,7 +80,7 @@ def _tick_then_wait(x: float) -> float:
     """A case that reports 0.3 of itself done, then runs on for 1.5 s (3 redraw periods)."""
     import time
 
-    from hyforce_mj import executor
+    from hyforce_mj.studies import executor
 
     executor.tick(0.3)
     time.sleep(1.5)
@@ -108,8 +108,8 @@ def test_study_bar_advances_while_its_first_cases_run(monkeypatch: pytest.Monkey
     counts 1 in all, so any end puts it >= 1.3), then exactly 2, never going back."""
     import tqdm
 
-    from hyforce_mj import executor
-    from hyforce_mj.executor import Journal, run_journaled
+    from hyforce_mj.studies import executor
+    from hyforce_mj.studies.executor import Journal, run_journaled
 
     monkeypatch.setattr(tqdm, "tqdm", _Bar)
     _Bar.seen = []
@@ -127,9 +127,9 @@ def test_sweep_ticks_its_simulated_time(monkeypatch: pytest.MonkeyPatch) -> None
     run of paper_nominal at ke = 10 is certified at D, so the ticks sum to runs / 46."""
     import importlib
 
-    from hyforce_mj.sweep import Case, boundary
+    from hyforce_mj.studies.sweep import Case, boundary
 
-    sweep_mod = importlib.import_module("hyforce_mj.sweep")  # hy.sweep is the function
+    sweep_mod = importlib.import_module("hyforce_mj.studies.sweep")  # hy.sweep is the function
 
     got: list[float] = []
     monkeypatch.setattr(sweep_mod, "tick", got.append)

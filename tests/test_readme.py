@@ -11,9 +11,9 @@ from pathlib import Path
 import pytest
 
 import hyforce_mj as hy
-from hyforce_mj import figures
-from hyforce_mj.montecarlo import MCParams, montecarlo
-from hyforce_mj.sweep import PAPER
+from hyforce_mj.studies.montecarlo import MCParams, montecarlo
+from hyforce_mj.studies.sweep import PAPER
+from hyforce_mj.viz import figures
 
 ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:  # benchmarks/ is not installed (python -m pytest from elsewhere,

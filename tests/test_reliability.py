@@ -19,14 +19,21 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from hyforce_mj.cli import main
-from hyforce_mj.contact import KelvinVoigt
-from hyforce_mj.control import Discontinuous, ForceLaw, HybridHysteresis, Measurement, PositionPD, Threshold
+from hyforce_mj.core.contact import KelvinVoigt
+from hyforce_mj.core.control import (
+    Discontinuous,
+    ForceLaw,
+    HybridHysteresis,
+    Measurement,
+    PositionPD,
+    Threshold,
+)
 from hyforce_mj.errors import InputError
-from hyforce_mj.hybrid import ReducedPlant
-from hyforce_mj.run import run_sampled
+from hyforce_mj.loop.run import run_sampled
+from hyforce_mj.reduced.hybrid import ReducedPlant
 from hyforce_mj.scenario import from_dict, load
-from hyforce_mj.sensing import NoiseConfig, Sensor
-from hyforce_mj.trajectory import Trace
+from hyforce_mj.sim.sensing import NoiseConfig, Sensor
+from hyforce_mj.sim.trajectory import Trace
 
 ROOT = Path(__file__).resolve().parents[1]
 NOMINAL = tomllib.loads((ROOT / "scenarios/paper_nominal.toml").read_text())
@@ -190,8 +197,8 @@ def test_result_files_follow_the_umask(tmp_path: Path) -> None:
     import os
     import stat
 
-    from hyforce_mj.outfolder import writing
-    from hyforce_mj.results import atomic_write_text
+    from hyforce_mj.io.outfolder import writing
+    from hyforce_mj.io.results import atomic_write_text
 
     old = os.umask(0o022)
     try:

@@ -17,8 +17,8 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
-from hyforce_mj import robust as rb
-from hyforce_mj.design import (
+from hyforce_mj.core import robust as rb
+from hyforce_mj.core.design import (
     DesignRequest,
     design,
     kf_interval,
@@ -26,8 +26,8 @@ from hyforce_mj.design import (
     lyapunov_matrix,
     q_matrix,
 )
+from hyforce_mj.core.robust import RobustDesign, describe, robust_design
 from hyforce_mj.errors import DesignError
-from hyforce_mj.robust import RobustDesign, describe, robust_design
 
 BOX = ((5.0, 20.0), (0.2, 0.4))  #: the issue's box [N/mm] x [N*s/mm]
 

@@ -12,7 +12,7 @@ import pytest
 
 from hyforce_mj.cli import main
 from hyforce_mj.errors import InputError
-from hyforce_mj.results import read_trajectory
+from hyforce_mj.io.results import read_trajectory
 from hyforce_mj.scenario import from_dict, load
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -194,7 +194,7 @@ def test_impact_above_v_star_is_flagged(tmp_path: Path) -> None:
 def _gamma1_max(ke: float, be: float, fd: float) -> float:
     """Sec. V's gamma1 bound by another route: the largest level set of P_f inside x1 >= 0 has
     r = x1F^2 / (P_f^-1)_11, and the least force on it is fd - sqrt(r n^T P_f^-1 n)."""
-    from hyforce_mj.design import lyapunov_matrix
+    from hyforce_mj.core.design import lyapunov_matrix
 
     Pinv = np.linalg.inv(lyapunov_matrix(ke, be, 2.0, 0.005))
     n = np.array([ke, be])

@@ -7,9 +7,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hyforce_mj.output import write_run
-from hyforce_mj.run import run
+from hyforce_mj.loop.run import run
 from hyforce_mj.scenario import load
+from hyforce_mj.viz.runfolder import write_run
 
 DIR = Path(__file__).resolve().parents[1] / "scenarios"
 ALL = sorted(p.stem for p in DIR.glob("*.toml"))

@@ -20,10 +20,10 @@ import numpy as np
 import pytest
 
 from hyforce_mj.errors import ScenarioError
-from hyforce_mj.run import run
+from hyforce_mj.loop.run import run
 from hyforce_mj.scenario import from_dict, load
-from hyforce_mj.sensing import ForcePipeline, SensorConfig
-from hyforce_mj.sensor_limits import bias_threshold
+from hyforce_mj.sim.sensing import ForcePipeline, SensorConfig
+from hyforce_mj.studies.sensor_limits import bias_threshold
 
 NOMINAL = Path(__file__).resolve().parents[1] / "scenarios" / "paper_nominal.toml"
 DT = 1e-3
@@ -197,7 +197,7 @@ def test_describe_pipeline_records_the_scenarios_stages_and_says_them_in_one_lin
     """describe_pipeline: every [sensor] key and the noise as the scenario has them, the
     active stages in the pipeline's order, and the line the studies print (delays and windows
     in samples and in ms at the sampling period)."""
-    from hyforce_mj.sensing import describe_pipeline
+    from hyforce_mj.sim.sensing import describe_pipeline
 
     sc = load(NOMINAL).with_values(
         noise={"force_std": 0.5, "position_std": 0.01, "sample_time": 2e-3},

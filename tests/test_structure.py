@@ -102,7 +102,7 @@ def find_cycle(graph: dict[str, set[str]]) -> list[str] | None:
 def test_no_import_cycles() -> None:
     graph = import_graph()
     assert graph["hyforce_mj.arm.calibration"] >= {"hyforce_mj.arm.plant"}  # the graph sees
-    assert "hyforce_mj.arm" in graph["hyforce_mj.scenario"]  # function-level, via the package
+    assert "hyforce_mj.scenario.arm" in graph["hyforce_mj.scenario.model"]  # function-level
     cycle = find_cycle(graph)
     assert cycle is None, " -> ".join(cycle or [])
 
@@ -113,9 +113,61 @@ def test_cycle_finder_finds_cycles() -> None:
     graph["hyforce_mj.arm.contact"].add("hyforce_mj.arm.plant")
     assert find_cycle(graph) is not None
     graph = import_graph()
-    graph["hyforce_mj.sweep"].add("hyforce_mj.montecarlo")
-    graph["hyforce_mj.montecarlo"].add("hyforce_mj.sweep")
+    graph["hyforce_mj.studies.sweep"].add("hyforce_mj.studies.montecarlo")
+    graph["hyforce_mj.studies.montecarlo"].add("hyforce_mj.studies.sweep")
     assert find_cycle(graph) is not None
+
+
+#: the folders by role, lowest first: a module may import its own folder, the top-level base
+#: modules (errors, units, version, versions) and folders below its own, never one above
+FOLDERS = ("core", "scenario", "sim", "reduced", "arm", "loop", "io", "viz", "studies", "cli")
+BASE = {f"{TOP}.errors", f"{TOP}.units", f"{TOP}.version", f"{TOP}.versions"}
+
+
+def _folder(name: str) -> int | None:
+    """The rank of a module's folder (None: the package face or a base module)."""
+    parts = name.split(".")
+    if len(parts) < 3 and name not in MODULES or name == TOP:
+        return None
+    if len(parts) >= 2 and parts[1] in FOLDERS:
+        return FOLDERS.index(parts[1])
+    return None
+
+
+def upward_imports(graph: dict[str, set[str]]) -> list[tuple[str, str]]:
+    """(importer, imported) pairs where a folder imports a folder above it, or a base module
+    imports anything of the package but another base module."""
+    bad = []
+    for a, targets in graph.items():
+        ra = _folder(a)
+        for b in targets:
+            rb = _folder(b)
+            if a in BASE and b not in BASE and b != TOP:
+                bad.append((a, b))
+            elif ra is not None and rb is not None and rb > ra:
+                bad.append((a, b))
+    return sorted(bad)
+
+
+def test_every_module_lives_in_a_folder_by_role() -> None:
+    """Only the face (__init__) and the base modules stand at the top of the package."""
+    top = {n for n in MODULES if n.count(".") == 1}
+    stray = {n for n in top if n not in BASE and n.split(".")[1] not in FOLDERS}
+    assert stray == set()
+
+
+def test_no_folder_imports_a_folder_above_it() -> None:
+    """core < scenario < sim < reduced < arm < loop < io < viz < studies < cli (e.g. results
+    never import plotting; the method never imports a study)."""
+    assert upward_imports(import_graph()) == []
+
+
+def test_the_upward_check_can_fail() -> None:
+    graph = import_graph()
+    graph["hyforce_mj.io.results"].add("hyforce_mj.viz.plots")  # results importing plotting
+    graph["hyforce_mj.errors"].add("hyforce_mj.core.design")
+    assert upward_imports(graph) == [("hyforce_mj.errors", "hyforce_mj.core.design"),
+                                     ("hyforce_mj.io.results", "hyforce_mj.viz.plots")]
 
 
 def _outside_cli() -> list[tuple[str, ast.Module]]:

@@ -17,7 +17,7 @@ import pytest
 from reference import Params, simulate
 
 from hyforce_mj.errors import ScenarioError
-from hyforce_mj.run import run
+from hyforce_mj.loop.run import run
 from hyforce_mj.scenario import from_dict, load
 
 SCEN = Path(__file__).resolve().parents[1] / "scenarios"

@@ -20,7 +20,7 @@ import pytest
 
 import hyforce_mj as hy
 from hyforce_mj.cli import build_parser, main
-from hyforce_mj.sweep import LAWS3, PAPER, X0_STATUS, case_scenario
+from hyforce_mj.studies.sweep import LAWS3, PAPER, X0_STATUS, case_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 NOMINAL = ROOT / "scenarios" / "paper_nominal.toml"

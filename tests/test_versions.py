@@ -51,7 +51,7 @@ def test_a_version_outside_the_tested_range_is_one_line(monkeypatch: pytest.Monk
 
 
 def test_results_record_versions_and_the_lock() -> None:
-    from hyforce_mj.results import versions
+    from hyforce_mj.io.results import versions
 
     rec = versions()
     for key in ("hyforce_mj", "python", "numpy", "mujoco", "pin", "lock_sha256", "lock_match"):

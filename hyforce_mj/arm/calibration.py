@@ -13,10 +13,10 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from hyforce_mj.arm.config import ROBOT_NAMES, ArmConfig
 from hyforce_mj.arm.plant import ArmPlant
-from hyforce_mj.budget import Estimate, Hint, Limits
 from hyforce_mj.errors import InputError
+from hyforce_mj.scenario.arm import ROBOT_NAMES, ArmConfig
+from hyforce_mj.sim.budget import Estimate, Hint, Limits
 from hyforce_mj.units import mass_to_si, stiffness_to_si
 
 

@@ -34,37 +34,12 @@ sticks viscously (``f_t = -impratio (b_t v_t + d/((1-d) Ahat) a_t)``).
 
 from __future__ import annotations
 
-import math
-
-import mujoco
 import numpy as np
 
-from hyforce_mj.arm.config import ArmConfig
 from hyforce_mj.arm.model import World
-from hyforce_mj.errors import ScenarioError
 from hyforce_mj.units import damping_to_si, stiffness_to_si
 
 CONTACT_IMPEDANCE = 1e-3  #: d of solimp: small, so that R >> A and a0 barely matters
-MAX_MU = 10.0  #: largest friction coefficient accepted
-
-
-def check_friction(mu: float, config: ArmConfig, field: str = "environment.mu") -> None:
-    """Refuse a friction coefficient the arm cannot run (ScenarioError naming ``field``):
-    outside {0} U [mjMINMU, MAX_MU], or with ``inertia = "natural"`` (the closed-form
-    same-step contact force with friction needs the shaped loop, see arm.osc)."""
-    if not (math.isfinite(mu) and mu >= 0.0):
-        raise ScenarioError(field, f"must be finite and >= 0, got {mu!r}")
-    if mu == 0.0:
-        return
-    if not mujoco.mjMINMU <= mu <= MAX_MU:
-        raise ScenarioError(field, f"must be 0 (frictionless) or in [{mujoco.mjMINMU:g}, "
-                                   f"{MAX_MU:g}] (MuJoCo's smallest friction), got {mu!r}")
-    if config.inertia != "shaped":
-        raise ScenarioError(field, f"friction (mu = {mu:g} > 0) needs arm.inertia = 'shaped' "
-                                   "(the same-step friction force is cancelled by the shaped "
-                                   "inner loop only)")
-
-
 def contact_inverse_mass(world: World) -> float:
     """MuJoCo's contact inverse-mass estimate Ahat [1/kg] for tip vs plate (world)."""
     m = world.mj_model

@@ -32,7 +32,7 @@ import mujoco
 import numpy as np
 import pinocchio as pin
 
-from hyforce_mj.arm.config import ArmConfig
+from hyforce_mj.scenario.arm import ArmConfig
 from hyforce_mj.units import mm_to_m
 
 TIP = "hyforce_tip"

@@ -56,8 +56,8 @@ import mujoco
 import numpy as np
 import pinocchio as pin
 
-from hyforce_mj.arm.config import ArmConfig
 from hyforce_mj.arm.model import World
+from hyforce_mj.scenario.arm import ArmConfig
 
 _LWA = pin.LOCAL_WORLD_ALIGNED
 

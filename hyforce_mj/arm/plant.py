@@ -7,7 +7,7 @@ force of the plate on the tip (MuJoCo's own, 0 without contact). Each physics st
 URDF effort limits), ``mj_step2`` (semi-implicit Euler).
 
 With plate friction ``mu > 0`` the contact has friction rows (condim 3, elliptic cone); with a
-``[task]`` (:mod:`hyforce_mj.arm.task`) the held tangential reference follows its path from
+``[task]`` (:mod:`hyforce_mj.scenario.task`) the held tangential reference follows its path from
 its start (a time, or ``settle`` s after the first switch to force mode, which the run loop
 reports through :meth:`ArmPlant.observe_mode`), and the plant logs the tip's tangential
 position, its reference and the applied contact force each control period for the run's
@@ -24,14 +24,14 @@ import mujoco
 import numpy as np
 import pinocchio as pin
 
-from hyforce_mj.arm.config import ArmConfig
-from hyforce_mj.arm.contact import check_friction, set_plate_contact
+from hyforce_mj.arm.contact import set_plate_contact
 from hyforce_mj.arm.loop import InnerLoop, make_loop
 from hyforce_mj.arm.model import World, build_world
 from hyforce_mj.arm.osc import OSC
-from hyforce_mj.arm.task import Motion, TaskConfig
 from hyforce_mj.errors import InputError, RunError, ScenarioError
-from hyforce_mj.plant import PlantState
+from hyforce_mj.scenario.arm import ArmConfig, check_friction
+from hyforce_mj.scenario.task import Motion, TaskConfig
+from hyforce_mj.sim.plant import PlantState
 from hyforce_mj.units import m_to_mm, mass_from_si, mass_to_si, mm_to_m, stiffness_to_si
 from hyforce_mj.versions import warn_untested
 

@@ -7,9 +7,9 @@ import math
 import time
 from dataclasses import dataclass
 
-from hyforce_mj.arm.config import ArmConfig
 from hyforce_mj.arm.native import SELF_CHECK_TOL, NativeUnavailable, build, library_path, load, mode
 from hyforce_mj.arm.plant import ArmPlant
+from hyforce_mj.scenario.arm import ArmConfig
 
 
 @dataclass(frozen=True)

@@ -5,7 +5,7 @@ Units: N, mm, s. The window is the moving phase ``[t0, t0 + ramp + length/speed]
 included; cut at the end of the run), or for ``path = "none"`` (the static press) the hold
 ``[t0, end of run]``, ``t0`` per the task's ``start``. The reduced model has no tangential
 direction, so these numbers are compared with the same scenario at ``mu = 0`` and with
-``path = "none"`` (:func:`hyforce_mj.slide.study` runs all three).
+``path = "none"`` (:func:`hyforce_mj.studies.slide.study` runs all three).
 """
 
 from __future__ import annotations
@@ -15,8 +15,8 @@ from typing import Any
 
 import numpy as np
 
-from hyforce_mj.arm.task import Motion
-from hyforce_mj.trajectory import COLUMNS, Solution
+from hyforce_mj.scenario.task import Motion
+from hyforce_mj.sim.trajectory import COLUMNS, Solution
 
 DEFINITIONS = {
     "window": "moving phase [t0, t0 + ramp + length/speed] (ramps included, cut at the end of "

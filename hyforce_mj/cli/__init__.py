@@ -21,8 +21,8 @@ import traceback
 from collections.abc import Sequence
 from types import ModuleType
 
-from ..budget import LimitError
 from ..errors import HyforceError, InputError, RunError
+from ..sim.budget import LimitError
 from . import (
     basin,
     calibrate,
@@ -79,7 +79,7 @@ def _field(e: InputError, verb: str | None) -> str:
 def _message(e: InputError, verb: str | None) -> str:
     """The error's message with the domain names the verb maps as the flags the user typed
     (``or raise limits.max_rows`` -> ``or pass --max-rows``; ``montecarlo.runs`` ->
-    ``--runs``) in a limit's refusal; an output folder's ``force=True`` (hyforce_mj.outfolder)
+    ``--runs``) in a limit's refusal; an output folder's ``force=True`` (hyforce_mj.io.outfolder)
     is the flag ``--force`` of every verb that writes."""
     if not isinstance(e, LimitError):
         return e.message.replace("force=True", "--force")

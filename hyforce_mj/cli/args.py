@@ -102,7 +102,7 @@ def names(name: str, valid: Sequence[str]) -> Callable[[str], tuple[str, ...]]:
 def laws_list(text: str) -> tuple[str, ...]:
     """``--laws``: a comma list of study laws (``lawset.check_laws``: built-in and shipped
     names, ``affine``, ``.toml`` law files)."""
-    from ..lawset import check_laws
+    from ..studies.lawset import check_laws
 
     return check_laws(tuple(v.strip() for v in text.split(",") if v.strip()), "--laws")
 
@@ -147,7 +147,7 @@ FORCE_HELP = ("write into an --out folder that holds files hyforce did not write
 
 
 def force_option(p: argparse.ArgumentParser, help: str = FORCE_HELP) -> None:
-    """``--force``: see :mod:`hyforce_mj.outfolder` (never replaces a file of someone else)."""
+    """``--force``: see :mod:`hyforce_mj.io.outfolder` (never replaces a file of someone else)."""
     p.add_argument("--force", action="store_true", help=help)
 
 
@@ -195,8 +195,8 @@ def limit_flags(*flags: str) -> dict[str, str]:
 
 
 def limit_options(p: argparse.ArgumentParser, *flags: str) -> None:
-    """``--max-rows`` etc.: raise (or lower) the job's limits (hyforce_mj.budget.Limits)."""
-    from ..budget import Limits, count
+    """``--max-rows`` etc.: raise (or lower) the job's limits (hyforce_mj.sim.budget.Limits)."""
+    from ..sim.budget import Limits, count
 
     d = Limits()
     for flag in flags:
@@ -223,7 +223,7 @@ def _limit(flag: str) -> Callable[[str], float]:
 
 def limits_of(a: argparse.Namespace) -> Any:
     """The ``Limits`` the flags of ``limit_options`` ask for (the defaults otherwise)."""
-    from ..budget import limits
+    from ..sim.budget import limits
 
     return limits(None, **{name: getattr(a, name, None) for name, _ in LIMIT_OPTIONS.values()})
 

@@ -6,7 +6,7 @@ import argparse
 import math
 from typing import Any
 
-from ..control import LAWS
+from ..core.control import LAWS
 from ..errors import InputError
 from .args import (
     announce,
@@ -79,8 +79,8 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
 
 
 def cmd(a: argparse.Namespace) -> int:
-    from ..basin import BasinParams, basin
     from ..scenario import load
+    from ..studies.basin import BasinParams, basin
 
     sc = load(a.scenario)
     params = BasinParams(x1=a.x1, x2=a.x2, laws=a.laws, plant=a.plant, duration=a.duration,

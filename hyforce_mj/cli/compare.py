@@ -29,8 +29,8 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
 
 
 def cmd(a: argparse.Namespace) -> int:
-    from ..compare import compare
     from ..scenario import load
+    from ..studies.compare import compare
 
     check_out(a.out, force=a.force)
     sc = load(a.scenario)

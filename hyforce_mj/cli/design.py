@@ -9,8 +9,8 @@ import argparse
 from dataclasses import fields
 from typing import Any
 
-from ..design import DesignRequest, design
-from ..robust import CERTIFICATES, describe, robust_design
+from ..core.design import DesignRequest, design
+from ..core.robust import CERTIFICATES, describe, robust_design
 from .args import number, value_or_range, verb
 from .output import print_json
 

@@ -31,8 +31,8 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
 
 
 def cmd(a: argparse.Namespace) -> int:
-    from .. import figures
-    from ..outfolder import writing
+    from ..io.outfolder import writing
+    from ..viz import figures
 
     check_out(a.out, folder=True, force=a.force, names=("runs.png",) if a.runs else ())
     if a.runs:

@@ -22,7 +22,7 @@ def _names(text: str) -> tuple[str, ...]:
 
 
 def add_parser(sub: Any) -> argparse.ArgumentParser:
-    from ..laws import LAW_NAMES
+    from ..studies.laws import LAW_NAMES
 
     p = verb(sub, NAME, SUMMARY, EXAMPLE)
     scenario_arg(p)
@@ -47,9 +47,9 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
 
 def cmd(a: argparse.Namespace) -> int:
     from ..errors import InputError
-    from ..laws import FILES, LawsParams, study, write
-    from ..results import dumps
+    from ..io.results import dumps
     from ..scenario import load
+    from ..studies.laws import FILES, LawsParams, study, write
 
     if a.noise > 0 and a.runs is None:
         raise InputError("--runs", "required with --noise")

@@ -7,7 +7,7 @@ import argparse
 from typing import Any
 
 from ..errors import InputError
-from ..lawset import LAW_NAMES, OWN
+from ..studies.lawset import LAW_NAMES, OWN
 from .args import (
     announce,
     integer,
@@ -69,8 +69,8 @@ def cmd(a: argparse.Namespace) -> int:
 def study(a: argparse.Namespace, sigma: tuple[float, ...], laws: tuple[str, ...],
           box: dict[str, tuple[float, float]] | None = None) -> int:
     """Run the Monte Carlo of ``a`` (montecarlo's or ``sweep --noise``'s arguments)."""
-    from ..montecarlo import MCParams, montecarlo
     from ..scenario import load
+    from ..studies.montecarlo import MCParams, montecarlo
 
     if a.runs is None:
         raise InputError("--runs", "required with --noise")

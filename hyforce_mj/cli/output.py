@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from typing import Any
 
-from ..outfolder import claim, claim_file, write_file_text
-from ..results import dumps
+from ..io.outfolder import claim, claim_file, write_file_text
+from ..io.results import dumps
 
 
 def print_json(obj: Any) -> None:

@@ -21,7 +21,7 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
 
 
 def cmd(a: argparse.Namespace) -> int:
-    from ..output import plot_run
+    from ..viz.runfolder import plot_run
 
     for p in plot_run(a.result_dir):
         print(p)

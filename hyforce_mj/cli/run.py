@@ -8,9 +8,10 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import RunError
-from ..output import prepare_run, write_run
-from ..run import PLANTS, run
+from ..io.output import prepare_run
+from ..loop.run import PLANTS, run
 from ..scenario import load
+from ..viz.runfolder import write_run
 from .args import announce, force_option, limit_flags, limit_options, limits_of, scenario_arg, verb
 from .output import print_json
 from .progress import add_options, enabled, fraction_bar

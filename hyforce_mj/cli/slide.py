@@ -39,9 +39,9 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
 
 
 def cmd(a: argparse.Namespace) -> int:
-    from ..results import dumps
+    from ..io.results import dumps
     from ..scenario import load
-    from ..slide import FILES, study, write
+    from ..studies.slide import FILES, study, write
 
     check_out(a.out, folder=True, force=a.force,
               names=FILES + (("default_rows.png",) if a.default_rows else ()))

@@ -7,7 +7,7 @@ import math
 import sys
 from typing import Any
 
-from ..control import LAWS
+from ..core.control import LAWS
 from ..errors import InputError
 from . import montecarlo as mc
 from .args import (
@@ -37,7 +37,7 @@ FLAGS = {"sweep.ke": "--ke", "sweep.laws": "--laws", "sweep.tol": "--tol",
 
 
 def add_parser(sub: Any) -> argparse.ArgumentParser:
-    from ..sweep import SweepParams
+    from ..studies.sweep import SweepParams
 
     p = verb(sub, NAME, SUMMARY, EXAMPLE)
     study_options(p)
@@ -68,7 +68,7 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
 
 def cmd(a: argparse.Namespace) -> int:
     from ..scenario import load
-    from ..sweep import LAWS3, SweepParams, sweep
+    from ..studies.sweep import LAWS3, SweepParams, sweep
 
     if a.noise is not None:  # ``hyforce sweep SCENARIO --noise ...`` = ``hyforce montecarlo``
         return mc.study(a, a.noise, a.laws or mc.LAWS_DEFAULT)

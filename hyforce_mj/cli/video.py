@@ -7,8 +7,8 @@ import signal
 import sys
 from typing import Any
 
-from ..run import PLANTS
-from ..video import PRESET_NAMES, VideoOptions
+from ..loop.run import PLANTS
+from ..viz.video import PRESET_NAMES, VideoOptions
 from .args import (
     announce,
     force_option,
@@ -54,7 +54,7 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
 
 
 def cmd(a: argparse.Namespace) -> int:
-    from ..video import export
+    from ..viz.video import export
 
     opts = VideoOptions(a.preset, a.width, a.height, a.fps, a.duration)
     if signal.getsignal(signal.SIGTERM) is signal.SIG_DFL:  # killed: clean up the temporary file

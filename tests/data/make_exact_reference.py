@@ -19,10 +19,10 @@ from pathlib import Path
 
 import numpy as np
 
-from hyforce_mj.contact import KelvinVoigt
-from hyforce_mj.control import Discontinuous, ForceLaw, HybridHysteresis, PositionPD, Threshold
-from hyforce_mj.design import DesignRequest, design
-from hyforce_mj.hybrid import simulate_exact
+from hyforce_mj.core.contact import KelvinVoigt
+from hyforce_mj.core.control import Discontinuous, ForceLaw, HybridHysteresis, PositionPD, Threshold
+from hyforce_mj.core.design import DesignRequest, design
+from hyforce_mj.reduced.hybrid import simulate_exact
 
 OUT = Path(__file__).with_name("exact_reference.npz")
 

@@ -1,0 +1,190 @@
+"""``[arm]`` scenario section: the MuJoCo arm's parameters, validated once.
+
+Units (the paper's, as everywhere user-facing): lengths mm, time s, gains 1/s^2 and 1/s
+(the held task directions and the posture are acceleration-level PD laws,
+``a = -k*e - d*e'``, so translation and rotation share one pair of gains).
+
+==========================  =================  =========  ==========================================
+key                         default            unit       meaning
+==========================  =================  =========  ==========================================
+robot                       "panda"            -          "panda" (7 DoF) or "ur5" (6 DoF)
+plate_position              robot default      mm         a point of the plate's surface (world)
+plate_normal                [0, 0, 1]          -          outward surface normal (normalised)
+plate_tilt_deg              (alternative)      deg        normal tilted from +z by this angle ...
+plate_tilt_azimuth_deg      0                  deg        ... towards the world direction at this
+                                                          azimuth (0 = +x); excludes plate_normal
+timestep                    2.5e-4             s          MuJoCo physics step
+control_period              1e-3               s          zero-order-hold period of u (k*timestep)
+inertia                     "shaped"           -          "shaped": m*x'' = u - fc with m = plant
+                                                          mass; "natural": eq. 3, F = u + mu
+tip_radius                  20                 mm         radius of the spherical tool tip
+hold_stiffness              400                1/s^2      PD of the 5 held directions ...
+hold_damping                40                 1/s        ... (critical: 2*sqrt(400) = 40)
+posture_stiffness           25                 1/s^2      null-space posture PD (Panda only)
+posture_damping             10                 1/s
+friction_damping            2e-4               N*s/mm     damping b_t of the plate's friction rows
+                                                          (environment.mu > 0; see arm.contact)
+impratio                    1e4                -          MuJoCo's friction-to-normal impedance
+                                                          ratio (environment.mu > 0)
+==========================  =================  =========  ==========================================
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+from dataclasses import dataclass, fields
+from typing import Any
+
+from hyforce_mj.errors import ScenarioError
+
+ROBOT_NAMES: tuple[str, ...] = ("panda", "ur5")
+INERTIA_MODES: tuple[str, ...] = ("shaped", "natural")
+#: plate surface point [mm] used when ``plate_position`` is not given (reachable, tool down)
+DEFAULT_PLATE_POSITION: dict[str, tuple[float, float, float]] = {
+    "panda": (450.0, 0.0, 300.0),
+    "ur5": (450.0, 100.0, 250.0),
+}
+
+
+@dataclass(frozen=True, slots=True)
+class ArmConfig:
+    """Parameters of the arm plant (see the module docstring for units and meaning)."""
+
+    robot: str = "panda"
+    plate_position: tuple[float, float, float] | None = None
+    plate_normal: tuple[float, float, float] = (0.0, 0.0, 1.0)
+    timestep: float = 2.5e-4
+    control_period: float = 1e-3
+    inertia: str = "shaped"
+    tip_radius: float = 20.0
+    hold_stiffness: float = 400.0
+    hold_damping: float = 40.0
+    posture_stiffness: float = 25.0
+    posture_damping: float = 10.0
+    friction_damping: float = 2e-4
+    impratio: float = 1e4
+
+    def __post_init__(self) -> None:
+        _validate(self, "arm")
+
+    @property
+    def plate_point(self) -> tuple[float, float, float]:
+        """The plate surface point [mm], resolving the robot default."""
+        if self.plate_position is not None:
+            return self.plate_position
+        return DEFAULT_PLATE_POSITION[self.robot]
+
+    @property
+    def substeps(self) -> int:
+        """Physics steps per control period."""
+        return round(self.control_period / self.timestep)
+
+
+def tilted_normal(tilt_deg: float, azimuth_deg: float = 0.0) -> tuple[float, float, float]:
+    """Unit normal tilted by ``tilt_deg`` from +z towards azimuth ``azimuth_deg`` (from +x)."""
+    th, ph = math.radians(tilt_deg), math.radians(azimuth_deg)
+    return (math.sin(th) * math.cos(ph), math.sin(th) * math.sin(ph), math.cos(th))
+
+
+def _finite(prefix: str, name: str, value: Any, lo: float | None = None,
+            hi: float | None = None, open_lo: bool = True) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ScenarioError(f"{prefix}.{name}", f"expected a number, got {type(value).__name__}")
+    x = float(value)
+    if not math.isfinite(x):
+        raise ScenarioError(f"{prefix}.{name}", f"must be finite, got {x}")
+    if lo is not None and (x <= lo if open_lo else x < lo):
+        raise ScenarioError(f"{prefix}.{name}", f"must be {'>' if open_lo else '>='} {lo}, got {x}")
+    if hi is not None and x > hi:
+        raise ScenarioError(f"{prefix}.{name}", f"must be <= {hi}, got {x}")
+    return x
+
+
+def _vec3(prefix: str, name: str, value: Any) -> tuple[float, float, float]:
+    if not isinstance(value, list | tuple) or len(value) != 3:
+        raise ScenarioError(f"{prefix}.{name}", f"expected 3 numbers [x, y, z], got {value!r}")
+    return tuple(_finite(prefix, f"{name}[{i}]", v) for i, v in enumerate(value))  # type: ignore[return-value]
+
+
+def _validate(c: ArmConfig, prefix: str) -> None:
+    if c.robot not in ROBOT_NAMES:
+        raise ScenarioError(f"{prefix}.robot",
+                            f"unknown robot {c.robot!r}; valid: {', '.join(ROBOT_NAMES)}")
+    if c.inertia not in INERTIA_MODES:
+        raise ScenarioError(f"{prefix}.inertia",
+                            f"unknown inertia {c.inertia!r}; valid: {', '.join(INERTIA_MODES)}")
+    if c.plate_position is not None:
+        object.__setattr__(c, "plate_position", _vec3(prefix, "plate_position", c.plate_position))
+    n = _vec3(prefix, "plate_normal", c.plate_normal)
+    norm = math.sqrt(sum(v * v for v in n))
+    if norm < 1e-9:
+        raise ScenarioError(f"{prefix}.plate_normal", "must be a non-zero vector")
+    object.__setattr__(c, "plate_normal", tuple(v / norm for v in n))
+    dt = _finite(prefix, "timestep", c.timestep, 0.0, 1e-2)
+    cp = _finite(prefix, "control_period", c.control_period, 0.0, 1.0)
+    k = cp / dt
+    if abs(k - round(k)) > 1e-9 * max(1.0, k) or round(k) < 1:
+        raise ScenarioError(f"{prefix}.control_period",
+                            f"must be a positive multiple of timestep={dt} s, got {cp} s")
+    _finite(prefix, "tip_radius", c.tip_radius, 0.0, 200.0)
+    for name in ("hold_stiffness", "hold_damping", "posture_stiffness", "posture_damping"):
+        _finite(prefix, name, getattr(c, name), 0.0, 1e6, open_lo=False)
+    _finite(prefix, "friction_damping", c.friction_damping, 0.0, 1e3)
+    _finite(prefix, "impratio", c.impratio, 1.0, 1e8, open_lo=False)
+
+
+def arm_config_from_dict(d: dict[str, Any], prefix: str = "arm") -> ArmConfig:
+    """Validate an ``[arm]`` table into an :class:`ArmConfig` (ScenarioError names the field)."""
+    if not isinstance(d, dict):
+        raise ScenarioError(prefix, f"expected a table, got {type(d).__name__}")
+    valid = [f.name for f in fields(ArmConfig)] + ["plate_tilt_deg", "plate_tilt_azimuth_deg"]
+    for key in d:
+        if key not in valid:
+            near = difflib.get_close_matches(str(key), valid, n=1)
+            hint = f"; did you mean {near[0]!r}?" if near else f"; valid: {', '.join(valid)}"
+            raise ScenarioError(f"{prefix}.{key}", f"unknown key{hint}")
+    kw = dict(d)
+    for key in ("robot", "inertia"):
+        if key in kw and not isinstance(kw[key], str):
+            raise ScenarioError(f"{prefix}.{key}", f"expected a string, got {kw[key]!r}")
+    tilt = kw.pop("plate_tilt_deg", None)
+    azim = kw.pop("plate_tilt_azimuth_deg", None)
+    if tilt is not None or azim is not None:
+        if "plate_normal" in kw:
+            raise ScenarioError(f"{prefix}.plate_tilt_deg",
+                                "give either plate_normal or plate_tilt_deg, not both")
+        t = _finite(prefix, "plate_tilt_deg", 0.0 if tilt is None else tilt, 0.0, 90.0,
+                    open_lo=False)
+        a = _finite(prefix, "plate_tilt_azimuth_deg", 0.0 if azim is None else azim)
+        kw["plate_normal"] = tilted_normal(t, a)
+    for key in ("plate_position", "plate_normal"):
+        if key in kw:
+            kw[key] = _vec3(prefix, key, kw[key])
+    cfg = ArmConfig.__new__(ArmConfig)
+    for f in fields(ArmConfig):
+        object.__setattr__(cfg, f.name, kw.get(f.name, f.default))
+    _validate(cfg, prefix)
+    return cfg
+
+
+MAX_MU = 10.0  #: largest friction coefficient accepted
+
+
+def check_friction(mu: float, config: ArmConfig, field: str = "environment.mu") -> None:
+    """Refuse a friction coefficient the arm cannot run (ScenarioError naming ``field``):
+    outside {0} U [mjMINMU, MAX_MU], or with ``inertia = "natural"`` (the closed-form
+    same-step contact force with friction needs the shaped loop, see arm.osc)."""
+    if not (math.isfinite(mu) and mu >= 0.0):
+        raise ScenarioError(field, f"must be finite and >= 0, got {mu!r}")
+    if mu == 0.0:
+        return
+    import mujoco  # (its smallest friction; a constant)
+
+    if not mujoco.mjMINMU <= mu <= MAX_MU:
+        raise ScenarioError(field, f"must be 0 (frictionless) or in [{mujoco.mjMINMU:g}, "
+                                   f"{MAX_MU:g}] (MuJoCo's smallest friction), got {mu!r}")
+    if config.inertia != "shaped":
+        raise ScenarioError(field, f"friction (mu = {mu:g} > 0) needs arm.inertia = 'shaped' "
+                                   "(the same-step friction force is cancelled by the shaped "
+                                   "inner loop only)")
