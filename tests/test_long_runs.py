@@ -19,7 +19,6 @@ import psutil
 import pytest
 import tomli_w
 
-from hyforce_mj.io import output
 from hyforce_mj.io.output import _decimated
 from hyforce_mj.loop.run import run
 from hyforce_mj.sim.trajectory import Trace
