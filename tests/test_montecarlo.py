@@ -62,14 +62,14 @@ def test_seeds_reproduce_runs(sc, mc):
     journal = [json.loads(x) for x in (out / "journal.jsonl").read_text().splitlines()[1:]]
     recs = {r["key"]: r["data"] for r in journal}
     assert len(recs) == 2 * RUNS
-    raw = sc.with_values(run={"duration": 5.0}).raw
-    t = MCTask(raw, "hybrid", 0, 3, params)
+    base = sc.with_values(run={"duration": 5.0})
+    t = MCTask(base, "hybrid", 0, 3, params)
     again = one_run(t)
     assert again == recs[t.key]  # bit for bit (floats round-trip through JSON)
     assert again["seed"] == run_seed(7, 0, 3)
     seeds = {run_seed(7, s, i) for s in range(3) for i in range(50)}
     assert len(seeds) == 150 and run_seed(8, 0, 3) != run_seed(7, 0, 3)
-    other = one_run(MCTask(raw, "hybrid", 0, 3,
+    other = one_run(MCTask(base, "hybrid", 0, 3,
                            hy.MCParams(sigma=(0.5,), runs=RUNS, seed=8)))
     assert other["rms_error"] != again["rms_error"]
 
@@ -130,15 +130,15 @@ def test_surface_box_draws_the_truth_and_keeps_the_design(sc, tmp_path) -> None:
         ss = np.random.SeedSequence(entropy=5, spawn_key=(0, s["run"], 1))
         w = np.random.Generator(np.random.PCG64(ss)).random(2)
         assert (s["ke"], s["be"]) == (5.0 + 15.0 * w[0], 0.2 + 0.2 * w[1])
-        assert (s["ke"], s["be"]) == surface(params, short.raw, 0, s["run"])
+        assert (s["ke"], s["be"]) == surface(params, short, 0, s["run"])
         assert s["bounces"] == 0 and s["switches"] == 1
-        rec = one_run(MCTask(short.raw, "hybrid", 0, s["run"], params))
+        rec = one_run(MCTask(short, "hybrid", 0, s["run"], params))
         assert rec["final_x1"] == pytest.approx(5.0 / s["ke"], rel=1e-6)
         assert rec["final_fc"] == pytest.approx(5.0, rel=1e-6)
     task_sc = hy.load(NOMINAL)  # the gains are those of ke = 10, not of the drawn surface
     from hyforce_mj.studies.montecarlo import task_scenario
 
-    drawn = task_scenario(MCTask(short.raw, "hybrid", 0, 0, params))
+    drawn = task_scenario(MCTask(short, "hybrid", 0, 0, params))
     assert drawn.controller.kf == task_sc.controller.kf
     assert drawn.environment.ke == surf[0]["ke"]
     assert "ke_range" not in hy.MCParams(sigma=(0.5,), runs=2).journal()
@@ -183,7 +183,7 @@ def test_the_sensor_stages_are_recorded(sc, tmp_path) -> None:
     assert s["text"] == line and line in (tmp_path / "mc" / "montecarlo.md").read_text()
     # the stages did act: the sigma = 0 run equals the scenario's own sampled run
     own = hy.run(noisy.with_values(noise={"seed": run_seed(1, 0, 0)}))
-    rec = one_run(MCTask(noisy.raw, "hybrid", 0, 0, params))
+    rec = one_run(MCTask(noisy, "hybrid", 0, 0, params))
     assert rec["switches"] == own.metrics.switches and rec["final_fc"] == own.metrics.final_force
 
 

@@ -6,7 +6,7 @@ once), ``with_values`` (a document variant) and ``replace`` (a typed variant, se
 from __future__ import annotations
 
 import copy
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
 from typing import Any
 
 from ..core.affine import AffineController
@@ -24,7 +24,14 @@ from ..core.robust import RobustDesign
 from ..errors import ScenarioError
 from ..errors import suggest as _suggest
 from .checks import check_period, unit_slips
-from .controller import _affine, _check_design_keys, _initial_mode, _resolve_controller, _split_affine
+from .controller import (
+    _AFFINE_TABLES,
+    _affine,
+    _check_design_keys,
+    _initial_mode,
+    _resolve_controller,
+    _split_affine,
+)
 from .schema import (
     SECTIONS,
     ControllerConfig,
@@ -32,6 +39,7 @@ from .schema import (
     InitialConfig,
     PlantConfig,
     RunConfig,
+    _check_value,
     _section,
 )
 from .sensor import NoiseConfig, SensorConfig, sensor_config_from_dict
@@ -96,19 +104,21 @@ class Scenario:
         return Discontinuous(pos, force)
 
     def with_values(self, **sections: dict[str, Any]) -> Scenario:
-        """A re-validated copy with some keys replaced, e.g. ``with_values(initial={"x1": -2})``.
+        """A copy with some keys replaced, e.g. ``with_values(initial={"x1": -2})``: the
+        document's semantics (design = "auto" re-designs what was not given; a value of None
+        removes the key: back to its default or to the design's choice), checked and designed
+        only as far as the change needs (:meth:`replace`)."""
+        return _replace(self, sections)
 
-        Works on the original document, so design = "auto" re-designs what was not given;
-        a value of None removes the key (back to its default or to the design's choice)."""
-        raw = copy.deepcopy(self.raw)
-        for sec, vals in sections.items():
-            table = raw.setdefault(sec, {})
-            for k, v in vals.items():
-                if v is None:
-                    table.pop(k, None)
-                else:
-                    table[k] = v
-        return from_dict(raw, name=self.name, source_hash=self.source_hash)
+    def replace(self, **sections: dict[str, Any]) -> Scenario:
+        """A typed variant, e.g. ``replace(initial={"x1": -2.0}, noise={"seed": 7})``: the
+        same document semantics as :meth:`with_values` (a value of None removes the key: back
+        to its default or to the design's choice), but only the changed keys are checked and
+        the design is reused unless one of its inputs changed (the controller's given gains,
+        the belief ``design_ke``/``design_be``, the true surface when the belief follows it,
+        the plant mass). Another plant kind, an affine law's tables, ``[arm]``, ``[task]``
+        or ``[sensor]`` go through the document (:meth:`with_values`)."""
+        return _replace(self, sections)
 
 
 def from_dict(raw: dict[str, Any], name: str = "scenario", source_hash: str = "") -> Scenario:
@@ -189,3 +199,116 @@ def from_dict(raw: dict[str, Any], name: str = "scenario", source_hash: str = ""
     return Scenario(plant, parts["environment"], ctrl, parts["initial"], noise, parts["run"],
                     arm, des, name, source_hash, copy.deepcopy(raw_in), tuple(notes), rob, task,
                     sensor, affine)
+
+
+#: the controller keys the resolution fills in when the document does not give them
+_FILLED = ("kf", "x1d", "gamma1", "gamma2", "gamma", "design_ke", "design_be")
+
+
+def _raw_with(raw: dict[str, Any], sections: dict[str, dict[str, Any]]) -> dict[str, Any]:
+    """``raw`` with the keys of ``sections`` set (None: removed); new tables for the changed
+    sections only (a Scenario's raw is never changed in place)."""
+    out = dict(raw)
+    for sec, vals in sections.items():
+        table = dict(out.get(sec, {}))
+        for k, v in vals.items():
+            if v is None:
+                table.pop(k, None)
+            else:
+                table[k] = v
+        out[sec] = table
+    return out
+
+
+def _given(raw: dict[str, Any]) -> ControllerConfig:
+    """The controller as the document gives it (nothing resolved), checked key by key."""
+    ctrl = {k: v for k, v in raw.get("controller", {}).items() if k not in _AFFINE_TABLES}
+    return _section({"controller": ctrl}, "controller", ControllerConfig)[0]
+
+
+def _design_inputs(c: ControllerConfig, env: EnvironmentConfig, plant: PlantConfig
+                   ) -> tuple[ControllerConfig, tuple[float, float] | None, float]:
+    """What the resolved controller depends on: the given controller, the belief
+    (design = "auto": design_ke/design_be, the true surface where they are not given) and
+    the plant mass."""
+    belief = None
+    if c.design == "auto":
+        belief = (env.ke if c.design_ke is None else c.design_ke,
+                  env.be if c.design_be is None else c.design_be)
+    return c, belief, plant.mass
+
+
+def _replace(sc: Scenario, sections: dict[str, dict[str, Any]]) -> Scenario:
+    typed = set(SECTIONS)
+    if (set(sections) - typed or "kind" in sections.get("plant", {})
+            or (sc.plant.kind == "arm" and "contact" in sections.get("plant", {}))
+            or (sc.affine is not None and "controller" in sections)
+            or any(not isinstance(v, dict) for v in sections.values())):
+        return _from_document(sc, sections)
+    raw = _raw_with(sc.raw, sections)
+    new: dict[str, Any] = {}
+    for sec, vals in sections.items():
+        cls = SECTIONS[sec]
+        valid = [f.name for f in fields(cls)]
+        defaults = {f.name: f.default for f in fields(cls)}
+        upd: dict[str, Any] = {}
+        for k, v in vals.items():
+            if k not in valid:
+                raise ScenarioError(f"{sec}.{k}", "unknown key" + _suggest(k, valid))
+            if sec == "initial" and k == "q" and sc.affine is not None:
+                upd[k] = _initial_mode(sc.affine, v)
+            elif sec == "controller":
+                continue  # resolved below from the document's given keys
+            else:
+                upd[k] = defaults[k] if v is None else _check_value(sec, k, v, defaults[k])
+        new[sec] = replace(getattr(sc, sec), **upd) if upd else getattr(sc, sec)
+    plant = new.get("plant", sc.plant)
+    noise = new.get("noise", sc.noise)
+    run = new.get("run", sc.run)
+    env = new.get("environment", sc.environment)
+    raw_env = raw.get("environment", {})
+    if "step" in raw_env and ("environment" in sections or "run" in sections):
+        env = replace(env, step=surface_step_from_dict(raw_env["step"], env.ke, env.be,
+                                                       run.duration, ScenarioError))
+    elif "step" not in raw_env and env.step is not None:
+        env = replace(env, step=None)
+    if noise.noisy and noise.sample_time <= 0 and plant.kind == "reduced":
+        raise ScenarioError("noise.sample_time",
+                            "must be > 0 when a noise standard deviation is > 0")
+    if sc.sensor.active and noise.sample_time <= 0 and plant.kind == "reduced":
+        raise ScenarioError("noise.sample_time", "must be > 0 when a [sensor] stage is on "
+                                                 "(the pipeline works on samples)")
+    if sc.arm is not None and env.mu != sc.environment.mu:
+        from .arm import check_friction
+
+        check_friction(env.mu, sc.arm)
+    old_given, given = _given(sc.raw), _given(raw) if "controller" in sections else None
+    given = old_given if given is None else given
+    notes = [n for n in sc.notes if n not in set(unit_slips(sc.environment, old_given))]
+    notes += unit_slips(env, given)
+    ctrl, des, rob = sc.controller, sc.design, sc.robust
+    if sc.affine is None and (_design_inputs(given, env, plant)
+                              != _design_inputs(old_given, sc.environment, sc.plant)):
+        _check_design_keys(given, set(raw.get("controller", {})))
+        ctrl, des, rob = _resolve_controller(given, env, plant)
+    period, where = noise.sample_time, "noise.sample_time"
+    if period <= 0 and sc.arm is not None:
+        period, where = sc.arm.control_period, "arm.control_period"
+    if period > 0 and (ctrl is not sc.controller or env != sc.environment or noise != sc.noise
+                       or plant != sc.plant):
+        def rate(e: EnvironmentConfig) -> float | None:
+            return None if sc.affine is None else sc.affine.loop_rate(e.ke, e.be, plant.mass)
+
+        check_period(where, period, ctrl, env, plant.mass, rate(env))
+        if env.step is not None:
+            after = env.after()
+            check_period(where, period, ctrl, after, plant.mass, rate(after))
+    return replace(sc, plant=plant, environment=env, controller=ctrl,
+                               initial=new.get("initial", sc.initial), noise=noise, run=run,
+                               design=des, robust=rob, raw=raw, notes=tuple(notes))
+
+
+def _from_document(sc: Scenario, sections: dict[str, dict[str, Any]]) -> Scenario:
+    """The variant through the whole document: every section validated again (another plant
+    kind, an affine law's tables, [arm], [task], [sensor])."""
+    return from_dict(_raw_with(sc.raw, sections), name=sc.name, source_hash=sc.source_hash)

@@ -40,7 +40,7 @@ from typing import TYPE_CHECKING, Any
 from ..core import certificate
 from ..core.control import LAWS
 from ..errors import InputError
-from ..scenario import SECTIONS, SHIPPED
+from ..scenario import SECTIONS, SHIPPED, from_dict
 
 if TYPE_CHECKING:
     from ..scenario import Scenario
@@ -132,6 +132,19 @@ def with_law(raw: dict[str, Any], law: str, other: dict[str, Any] | None = None,
     init["q"] = other.get("initial", {}).get("q", 0)
     r["initial"] = init
     return r
+
+
+def law_scenario(sc: Scenario, law: str, field: str = "laws.laws") -> Scenario:
+    """``sc`` with ``law``'s controller (as :func:`with_law` gives the document): a built-in
+    law on a scenario of a built-in law is a typed variant (``Scenario.replace``: the same
+    law is ``sc`` itself, another one re-resolves the gains for it); an affine law's tables go
+    through the document (``from_dict``, once per law and study)."""
+    if sc.affine is None and law in LAWS:
+        return sc if sc.controller.law == law else sc.replace(controller={"law": law})
+    if sc.affine is not None and law == OWN:
+        return sc
+    return from_dict(with_law(sc.raw, law, field=field), name=sc.name,
+                     source_hash=sc.source_hash)
 
 
 def unused(sc: Scenario, other: dict[str, Any], name: str) -> str | None:

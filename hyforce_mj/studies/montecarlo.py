@@ -32,7 +32,6 @@ runs with any), RMS error mean/max, final-state mean/std. Journaled and resumabl
 
 from __future__ import annotations
 
-import copy
 import math
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, replace
@@ -46,7 +45,7 @@ from ..core.robust import check_range
 from ..errors import InputError
 from ..io.table import Table
 from ..loop.run import PLANTS, run
-from ..scenario import Scenario, as_scenario, from_dict
+from ..scenario import Scenario, as_scenario
 from ..sim import trajectory
 from ..sim.budget import NO_LIMITS, Estimate, Hint, Limits, estimate_run, estimate_study
 from ..sim.budget import limits as make_limits
@@ -59,9 +58,9 @@ from .lawset import (
     files_hash,
     force_mode,
     label,
+    law_scenario,
     notes,
     own_default,
-    with_law,
 )
 
 AGG_COLUMNS = ("law", "sigma", "runs", "bounce_rate", "switches_mean", "switches_max",
@@ -132,7 +131,9 @@ class MCParams:
 
 @dataclass(frozen=True)
 class MCTask:
-    raw: dict[str, Any]
+    #: the law's scenario (``lawset.law_scenario``, made once per law): each run is a typed
+    #: variant of it (its seed, its sigma, a drawn surface), designed once for the study
+    scenario: Scenario
     law: str
     sigma_index: int
     run_index: int
@@ -144,7 +145,12 @@ class MCTask:
 
     @property
     def key(self) -> str:
-        return f"law={self.law}|sigma={self.sigma!r}|run={self.run_index}"
+        return run_key(self.law, self.sigma, self.run_index)
+
+
+def run_key(law: str, sigma: float, run_index: int) -> str:
+    """A run's journal key."""
+    return f"law={law}|sigma={sigma!r}|run={run_index}"
 
 
 def run_seed(base: int, sigma_index: int, run_index: int) -> int:
@@ -153,13 +159,12 @@ def run_seed(base: int, sigma_index: int, run_index: int) -> int:
     return int(ss.generate_state(1, np.uint64)[0] >> np.uint64(1))
 
 
-def surface(params: MCParams, raw: dict[str, Any], sigma_index: int, run_index: int
+def surface(params: MCParams, sc: Scenario, sigma_index: int, run_index: int
             ) -> tuple[float, float]:
     """The true (ke, be) of one run: uniform in ``ke_range x be_range`` (a range not given:
     the scenario's value), from ``Generator(PCG64(SeedSequence(seed, spawn_key=(sigma
     index, run index, 1))))``, two draws (ke, then be): the same surface for every law."""
-    env = raw.get("environment", {})
-    ke, be = float(env.get("ke", 10.0)), float(env.get("be", 0.3))
+    ke, be = sc.environment.ke, sc.environment.be
     ss = np.random.SeedSequence(entropy=params.seed, spawn_key=(sigma_index, run_index, 1))
     w = np.random.Generator(np.random.PCG64(ss)).random(2)
     if params.ke_range is not None:
@@ -170,20 +175,21 @@ def surface(params: MCParams, raw: dict[str, Any], sigma_index: int, run_index: 
 
 
 def task_scenario(t: MCTask) -> Scenario:
-    r = with_law(t.raw, t.law, field="montecarlo.laws")
-    ctrl = r.setdefault("controller", {})
+    """The run's scenario: the law's, with the run's noise (sigma, period, seed) and, with
+    a box, its drawn true surface (a typed variant: the design is the law's, untouched)."""
+    sc = t.scenario
+    changes: dict[str, dict[str, Any]] = {"noise": {
+        "force_std": float(t.sigma), "sample_time": t.params.sample_time,
+        "seed": run_seed(t.params.seed, t.sigma_index, t.run_index)}}
     if t.params.box:
         # the truth is drawn; the controller keeps its design: with design = "auto" its
-        # belief stays the scenario's surface (design_ke, design_be default to it)
-        env = r.setdefault("environment", {})
-        if ctrl.get("design", "manual") == "auto":
-            ctrl.setdefault("design_ke", float(env.get("ke", 10.0)))
-            ctrl.setdefault("design_be", float(env.get("be", 0.3)))
-        env["ke"], env["be"] = surface(t.params, t.raw, t.sigma_index, t.run_index)
-    r.setdefault("noise", {}).update(
-        force_std=float(t.sigma), sample_time=t.params.sample_time,
-        seed=run_seed(t.params.seed, t.sigma_index, t.run_index))
-    return from_dict(r, name=f"mc_{t.law}_{t.sigma_index}_{t.run_index}")
+        # belief stays the scenario's surface (the resolved design_ke, design_be)
+        ke, be = surface(t.params, sc, t.sigma_index, t.run_index)
+        changes["environment"] = {"ke": ke, "be": be}
+        if sc.controller.design == "auto":
+            changes["controller"] = {"design_ke": sc.controller.design_ke,
+                                     "design_be": sc.controller.design_be}
+    return sc.replace(**changes)
 
 
 def false_detections(sol: Solution, leaves: int = 0, enters: int | None = 1) -> int:
@@ -247,7 +253,7 @@ def tables(params: MCParams, records: dict[str, Any], sensor: dict[str, Any] | N
     rows = []
     for law in params.laws:
         for si in range(len(params.sigma)):
-            keys = [MCTask({}, law, si, i, params).key for i in range(params.runs)]
+            keys = [run_key(law, params.sigma[si], i) for i in range(params.runs)]
             rows.append(aggregate([records[k] for k in keys]) | {"law": label(law)})
     md = ["| law | sigma [N] | runs | bounce rate | switches mean | max | false det. mean | "
           "rms(fc-fd) [N] | final x1 [mm] | final fc [N] | in force mode |", "|---" * 11 + "|"]
@@ -261,7 +267,7 @@ def tables(params: MCParams, records: dict[str, Any], sensor: dict[str, Any] | N
     meta = {"params": asdict(params), "bounce_definition": BOUNCE_DEFINITION,
             "definitions": __doc__, "rows": rows}
     if params.box:  # per run: the drawn surface and what happened on it (figures, bins)
-        meta["surfaces"] = [{k: records[MCTask({}, law, si, i, params).key][k]
+        meta["surfaces"] = [{k: records[run_key(law, params.sigma[si], i)][k]
                              for k in ("law", "sigma", "run", "ke", "be", "switches",
                                        "bounces", "false_detections", "termination")}
                             for law in params.laws for si in range(len(params.sigma))
@@ -295,9 +301,9 @@ class MonteCarloResult(StudyResult):
 def estimate(scenario: Scenario, params: MCParams) -> Estimate:
     """The Monte Carlo's cost before it starts: ``len(laws)*len(sigma)*runs`` runs of the
     sampled loop at ``params.sample_time`` (rows) and, on the arm, its physics steps."""
-    raw = copy.deepcopy(scenario.raw)
     n = len(params.laws) * len(params.sigma) * params.runs
-    one = estimate_run(task_scenario(MCTask(raw, params.laws[0], 0, 0, params)), params.plant,
+    first = law_scenario(scenario, params.laws[0], "montecarlo.laws")
+    one = estimate_run(task_scenario(MCTask(first, params.laws[0], 0, 0, params)), params.plant,
                        written=False)
     hint = Hint("montecarlo.runs", "lower montecarlo.runs or give fewer montecarlo.sigma or "
                                    "montecarlo.laws")
@@ -322,11 +328,12 @@ def montecarlo(scenario: Scenario | str | Path, params: MCParams,
     params = replace(params, laws=own_default(scenario, params.laws, DEFAULT_LAWS))
     est = estimate(scenario, params)
     est.check(make_limits(limits, max_rows=max_rows, max_steps=max_steps, max_runs=max_runs))
-    raw = copy.deepcopy(scenario.raw)
+    raw = scenario.raw  # (its fingerprint: the journal's)
     # the runs keep the scenario's [sensor] and x1, x2 noise; force_std is each row's sigma
     sensor = describe_pipeline(scenario.noise, scenario.sensor, params.sample_time,
                                force_std=params.sigma)
-    tasks = [MCTask(raw, law, si, i, params) for law in params.laws
+    per_law = {law: law_scenario(scenario, law, "montecarlo.laws") for law in params.laws}
+    tasks = [MCTask(per_law[law], law, si, i, params) for law in params.laws
              for si in range(len(params.sigma)) for i in range(params.runs)]
     files = files_hash(params.laws, "montecarlo.laws")  # a changed law file: another study
     said = notes(scenario, params.laws, "montecarlo.laws")
