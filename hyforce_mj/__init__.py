@@ -7,7 +7,7 @@ everywhere: N, mm, s (conversions to SI only in ``hyforce_mj.units``).
 The public API (``import hyforce_mj as hy``)::
 
     sc = hy.load("scenarios/paper_nominal.toml")          # a validated Scenario
-    sc = sc.with_values(controller={"fd": 8.0})           # re-validated, re-designed
+    sc = sc.replace(controller={"fd": 8.0})               # a typed variant (re-designed)
     res = hy.run(sc)                                      # or plant="arm", controller=...
     res.t, res.x1, res.fc, res.q                          # named arrays (s, mm, N, mode)
     res.summary.switches, res.summary.to_dict()           # typed; the dict is summary.json
@@ -16,8 +16,9 @@ The public API (``import hyforce_mj as hy``)::
     hy.montecarlo(sc, hy.MCParams(sigma=(0.5,), runs=4)).table        # (out= to journal)
     hy.basin(sc, hy.BasinParams(x1=(-40, 0, 50), x2=(0, 100, 50))).table  # no-bounce map
     hy.compare(sc), hy.calibrate("panda", 10, 0.3), hy.video(sc, "film.mp4")
-    hy.run(sc, max_rows=1e9), hy.Limits()                 # refused before it starts above
-                                                          # a limit: hy.LimitError (budget)
+    hy.run(sc, loop=hy.LoopOptions(limits=hy.Limits(max_rows=1e9), progress=print))
+                                                          # above a limit: refused before it
+                                                          # starts, hy.LimitError (budget)
     hy.run(sc, controller=obj)                            # your own: a hy.SampledController
     hy.load("law_spott").build_controller()               # law = "affine": hy.AffineController
 
@@ -50,7 +51,7 @@ from .core.design import Design, DesignRequest, design
 from .core.robust import RobustDesign, robust_design
 from .errors import DesignError, HyforceError, InputError, OutputError, RunError, ScenarioError
 from .io.table import Table
-from .loop.run import RunResult, run
+from .loop.run import LoopOptions, RunResult, run
 from .loop.summary import ArmMetrics, Summary
 from .scenario import Scenario, from_dict, load
 from .sim.budget import Estimate, LimitError, Limits
@@ -74,7 +75,7 @@ __all__ = [
     "BasinResult", "Calibration", "CompareResult", "Controller", "Design", "DesignError",
     "DesignRequest",
     "Discontinuous", "Estimate", "ForceLaw", "HybridHysteresis", "HyforceError", "InputError",
-    "LimitError", "Limits", "MCParams", "Measurement", "Metrics", "MonteCarloResult",
+    "LimitError", "Limits", "LoopOptions", "MCParams", "Measurement", "Metrics", "MonteCarloResult",
     "OutputError", "PositionPD", "RobustDesign", "RunError", "RunResult", "SampledController",
     "Scenario", "ScenarioError", "SensorConfig", "Summary", "SurfaceStep", "SweepParams",
     "SweepResult", "Table", "Threshold", "VideoOptions", "VideoResult", "__version__", "basin",

@@ -31,7 +31,7 @@ from hyforce_mj.arm.osc import OSC
 from hyforce_mj.errors import InputError, RunError, ScenarioError
 from hyforce_mj.scenario.arm import ArmConfig, check_friction
 from hyforce_mj.scenario.task import Motion, TaskConfig
-from hyforce_mj.sim.plant import PlantState
+from hyforce_mj.sim.plant import Capabilities, PlantState
 from hyforce_mj.units import m_to_mm, mass_from_si, mass_to_si, mm_to_m, stiffness_to_si
 from hyforce_mj.versions import warn_untested
 
@@ -127,6 +127,11 @@ class ArmPlant:
         warn_untested()
         self.config = config
         self.ke, self.be, self.mu = ke, be, mu
+        #: what the run loop may use (sim.plant.Capabilities): the task's mode, the wrist
+        #: sensor (with one), the inner loop's metrics, the task's summary block
+        self.capabilities = Capabilities(observe_mode=self.observe_mode,
+                                         wrist_force=self.wrist_force if wrist else None,
+                                         metrics=self.metrics, task_summary=self.task_summary)
         self.world = w = build_world(config, mu, wrist)
         set_plate_contact(w, ke, be, config.friction_damping)
         #: contact.SurfaceStep or None: the plate's solref changes at its time (see step)

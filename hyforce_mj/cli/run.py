@@ -9,7 +9,7 @@ from typing import Any
 
 from ..errors import RunError
 from ..io.output import prepare_run
-from ..loop.run import PLANTS, run
+from ..loop.run import PLANTS, LoopOptions, run
 from ..scenario import load
 from ..viz.runfolder import write_run
 from .args import announce, force_option, limit_flags, limit_options, limits_of, scenario_arg, verb
@@ -45,7 +45,7 @@ def cmd(a: argparse.Namespace) -> int:
     if est.notable:
         announce(est)
     with fraction_bar(enabled(a), f"run {sc.name}") as progress:
-        res = run(sc, plant=a.plant, limits=lim, progress=progress)
+        res = run(sc, plant=a.plant, loop=LoopOptions(limits=lim, progress=progress))
     for note in res.summary.notes:  # the scenario's and the run's (summary.run_notes)
         print(f"hyforce: note: {note}", file=sys.stderr)
     summary = write_run(res, out, force=a.force)

@@ -31,7 +31,7 @@ import numpy as np
 
 from ..core.contact import KelvinVoigt
 from ..core.control import Affine, Controller, JumpGuard
-from ..sim.plant import PlantState
+from ..sim.plant import Capabilities, PlantState
 from ..sim.trajectory import ContactEvent, Jump, Solution, Trace
 from .flows import Flow, LinearGuard, first_crossing
 
@@ -463,6 +463,8 @@ class ReducedPlant:
         self.t, self.x1, self.x2 = 0.0, float(x1), float(x2)
         self.cell = _cell_of(env, x1, x2)
         self.events: list[ContactEvent] = []
+        #: the exact contact changes of each step (sim.plant.Capabilities)
+        self.capabilities = Capabilities(contact_events=self.drain_events)
 
     def state(self) -> PlantState:
         f1, f2 = _fc_coeffs(self.env, self.cell)

@@ -8,8 +8,11 @@ The closed loop along the normal is the paper's reduced model ``m*x2' = u - fc``
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Any, Protocol
+
+from .trajectory import ContactEvent, Solution
 
 
 @dataclass(frozen=True, slots=True)
@@ -22,10 +25,34 @@ class PlantState:
     fc: float
 
 
+@dataclass(frozen=True)
+class Capabilities:
+    """What a plant offers beyond ``mass``, ``state`` and ``step``, declared (None: it does
+    not); the run loop uses exactly these, it never probes a plant for methods.
+
+    * ``contact_events()``: the exact contact changes since the last call (else the loop
+      interpolates them between samples); the reduced plant's;
+    * ``observe_mode(t, q)``: told the controller's mode at every sample (the arm's [task]
+      starts its path at the first force mode);
+    * ``wrist_force()``: a wrist force sensor's reading along the normal [N] (the arm's);
+    * ``metrics()``: the plant's own metrics at the end of a run (the arm's inner loop:
+      ``summary.ArmMetrics.from_plant``);
+    * ``task_summary(solution, fd)``: a task's block of the summary (the arm's [task]:
+      ``sliding``), None without a task.
+    """
+
+    contact_events: Callable[[], list[ContactEvent]] | None = None
+    observe_mode: Callable[[float, int], None] | None = None
+    wrist_force: Callable[[], float] | None = None
+    metrics: Callable[[], dict[str, Any]] | None = None
+    task_summary: Callable[[Solution, float], dict[str, Any] | None] | None = None
+
+
 class StepPlant(Protocol):
     """A plant driven at a fixed control period with a zero-order-held normal force u [N]."""
 
     mass: float  #: apparent mass along the normal [N*s^2/mm]
+    capabilities: Capabilities  #: what else it offers (declared, see :class:`Capabilities`)
 
     def state(self) -> PlantState:
         """The current normal-direction state (true values; the sensor adds noise)."""

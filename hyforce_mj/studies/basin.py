@@ -59,7 +59,7 @@ from ..core import certificate
 from ..core.control import LAWS
 from ..errors import InputError
 from ..io.table import Table
-from ..loop.run import PLANTS, run
+from ..loop.run import PLANTS, LoopOptions, run
 from ..scenario import Scenario, as_scenario, from_dict
 from ..sim.budget import NO_LIMITS, Estimate, Hint, Limits, estimate_run, estimate_study
 from ..sim.budget import limits as make_limits
@@ -219,10 +219,10 @@ def start(sc: Scenario, ctrl: Any, settle: Settling, x1: float, x2: float,
         # no output grid (the closed-form flow between events is all the run needs)
         s = replace(sc, initial=replace(sc.initial, x1=x1, x2=x2, q=q0),
                     run=replace(sc.run, output_dt=dur))
-        res = run(s, plant="reduced", controller=ctrl, stop=stop)
+        res = run(s, plant="reduced", controller=ctrl, loop=LoopOptions(stop=stop))
     else:
         s = sc.with_values(initial={"x1": x1, "x2": x2, "q": q0})
-        res = run(s, plant=plant, stop=stop)
+        res = run(s, plant=plant, loop=LoopOptions(stop=stop))
     m = res.metrics
     false = false_detections(res.solution.jumps, res.t, res.x1, *detection(sc))
     q = m.final_mode if m.final_mode is not None else -1

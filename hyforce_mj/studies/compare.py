@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from ..loop.run import RunResult, run
+from ..loop.run import LoopOptions, RunResult, run
 from ..scenario import Scenario, as_scenario
 from ..sim.budget import Limits
 from ..sim.budget import limits as make_limits
@@ -97,7 +97,7 @@ def compare(scenario: Scenario | str | Path, duration: float | None = None,
     sc = arm_scenario(as_scenario(scenario))
     if duration is not None:
         sc = sc.with_values(run={"duration": duration})
-    arm = run(sc, plant="arm", progress=_scaled(progress, 0.0, 0.8), limits=limits)
+    arm = run(sc, plant="arm", loop=LoopOptions(progress=_scaled(progress, 0.0, 0.8), limits=limits))
     m = arm.arm.plant_mass if arm.arm is not None else sc.plant.mass
     red_sc = sc if abs(m - sc.plant.mass) <= 1e-12 * m else sc.with_values(plant={"mass": m})
     red = run(red_sc, plant="reduced", period=arm.sample_time,

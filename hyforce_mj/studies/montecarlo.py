@@ -44,7 +44,7 @@ from ..core.control import LAWS
 from ..core.robust import check_range
 from ..errors import InputError
 from ..io.table import Table
-from ..loop.run import PLANTS, run
+from ..loop.run import PLANTS, LoopOptions, run
 from ..scenario import Scenario, as_scenario
 from ..sim import trajectory
 from ..sim.budget import NO_LIMITS, Estimate, Hint, Limits, estimate_run, estimate_study
@@ -203,7 +203,7 @@ def false_detections(sol: Solution, leaves: int = 0, enters: int | None = 1) -> 
 def one_run(t: MCTask) -> dict[str, Any]:
     """Metrics of one noisy run (see module docstring)."""
     sc = task_scenario(t)
-    res = run(sc, plant=t.params.plant, limits=NO_LIMITS)  # the study's total was checked
+    res = run(sc, plant=t.params.plant, loop=LoopOptions(limits=NO_LIMITS))  # the study's total was checked
     m, sol = res.metrics, res.solution
     data = sol.data
     tcol = data[:, COLUMNS.index("t")]

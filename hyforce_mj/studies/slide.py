@@ -35,7 +35,7 @@ from ..arm.sliding import DEFINITIONS, samples
 from ..errors import InputError, RunError
 from ..io.outfolder import writing
 from ..io.results import dumps, versions
-from ..loop.run import RunResult, run
+from ..loop.run import LoopOptions, RunResult, run
 from ..scenario import Scenario, to_dict
 from ..sim.budget import NO_LIMITS, Estimate, Hint, Limits, estimate_run, estimate_study
 from ..sim.sensing import describe_pipeline
@@ -124,7 +124,7 @@ def duration_for(sc: Scenario, speeds: tuple[float, ...]) -> float:
     task = sc.task
     assert task is not None
     if task.start == "switch":
-        red = run(sc, plant_kind="reduced", period=sc.arm.control_period)
+        red = run(sc, plant="reduced", period=sc.arm.control_period)
         times = red.summary()["switch_times"]
         if not times:
             raise InputError("task.start", "the reduced model never switches to force mode: "
@@ -200,7 +200,8 @@ def run_case(sc: Scenario, case: Case, duration: float, limits: Limits | None = 
         if not box:
             box.append(plant)
 
-    res = run(case_scenario(sc, case, duration), plant_kind="arm", observer=grab, limits=limits)
+    res = run(case_scenario(sc, case, duration), plant="arm",
+              loop=LoopOptions(observer=grab, limits=limits))
     if res.solution.failed:
         raise RunError(f"slide case {case.label}: {res.solution.message}")
     lg, mo = box[0].task_log(), box[0].motion
@@ -253,7 +254,8 @@ def study(sc: Scenario, speeds: tuple[float, ...] = (20.0, 50.0),
     todo = cases(tuple(speeds), tuple(mus), default_rows)
     base = sc.with_values(run={"duration": duration})
     estimate(sc, todo, duration).check(limits)
-    red = run(base, plant_kind="reduced", period=sc.arm.control_period, limits=NO_LIMITS)
+    red = run(base, plant="reduced", period=sc.arm.control_period,
+              loop=LoopOptions(limits=NO_LIMITS))
     runs: dict[Case, RunResult] = {}
     logs: dict[str, np.ndarray] = {}
     for case in todo:

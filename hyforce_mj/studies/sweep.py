@@ -52,7 +52,7 @@ from typing import Any
 from ..core.paper import PAPER
 from ..errors import InputError
 from ..io.table import Table
-from ..loop.run import PLANTS, run
+from ..loop.run import PLANTS, LoopOptions, run
 from ..scenario import Scenario, as_scenario, from_dict
 from ..sim.budget import NO_LIMITS, Estimate, Hint, Limits, estimate_run, estimate_study, sweep_runs_bound
 from ..sim.budget import limits as make_limits
@@ -196,7 +196,7 @@ def classify(sc: Scenario, x1: float, plant: str | None, settle: Settling | None
     for _ in range(MAX_DOUBLINGS + 1):
         s = sc.with_values(initial={"x1": float(x1), "x2": 0.0, "q": start_mode(sc)},
                            run={"duration": dur, "output_dt": dur / 200})
-        m = run(s, plant=plant, limits=NO_LIMITS).metrics  # the sweep's total was checked
+        m = run(s, plant=plant, loop=LoopOptions(limits=NO_LIMITS)).metrics  # the sweep's total was checked
         if ran is not None:
             ran(dur)
         ok_end = m.termination == "time"

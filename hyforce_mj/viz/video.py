@@ -41,7 +41,7 @@ import numpy as np
 
 from ..errors import InputError, OutputError
 from ..io.outfolder import claim_file, record
-from ..loop.run import PLANTS
+from ..loop.run import PLANTS, LoopOptions
 from ..scenario import Scenario, as_scenario
 from ..sim.budget import Estimate, Hint, Limits, estimate_frames, estimate_run
 from ..sim.budget import limits as make_limits
@@ -535,9 +535,9 @@ def export(scenario: str | Path | Scenario, out: str | Path, opts: VideoOptions 
                     sink.frame(t, q, y.fc, plant.state().x1)
                     state["k"] += 1
 
-            res = run(sc, observer=observer, limits=lim)
+            res = run(sc, loop=LoopOptions(observer=observer, limits=lim))
         else:
-            res = run(sc, limits=lim)
+            res = run(sc, loop=LoopOptions(limits=lim))
             d = res.solution.data
             model, scale = reduced_model(d)
             data = mujoco.MjData(model)
