@@ -246,3 +246,20 @@ def test_py_typed_is_shipped() -> None:
     assert (PKG / "py.typed").is_file()
     cfg = tomllib.loads((ROOT / "pyproject.toml").read_text())
     assert "py.typed" in cfg["tool"]["setuptools"]["package-data"]["hyforce_mj"]
+
+
+def test_no_submodule_is_shadowed_by_a_function() -> None:
+    """``import hyforce_mj.X.Y as m`` gives the module for every module of the package (the
+    attribute path from the package to it reaches the module itself, never a function of the
+    same name: the flat layout had ``hyforce_mj.sweep`` be the function sweep)."""
+    import importlib
+    import types
+
+    light = [n for n in MODULES if not n.startswith((f"{TOP}.arm", f"{TOP}.cli.__main__"))
+             and not n.endswith("__main__")]
+    for name in light:
+        importlib.import_module(name)
+        obj: object = importlib.import_module(TOP)
+        for part in name.split(".")[1:]:
+            obj = getattr(obj, part)
+        assert isinstance(obj, types.ModuleType), name
