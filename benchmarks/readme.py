@@ -300,10 +300,15 @@ def part_bench(ctx: Context) -> str:
 
 # ------------------------------------------------------------------- later studies' parts
 def _copy(src: Path, dst: Path) -> Path:
+    """``src`` copied to ``dst`` and recorded as hyforce's in its folder (docs/img: so that
+    ``hyforce figures --out docs/img`` may replace it, hyforce_mj.io.outfolder)."""
     import shutil
+
+    from hyforce_mj.io.outfolder import record
 
     dst.parent.mkdir(parents=True, exist_ok=True)
     shutil.copyfile(src, dst)
+    record(dst.parent, [dst.name], "readme")
     return dst
 
 
