@@ -128,7 +128,7 @@ def test_position_lyapunov_decreases_along_the_position_loop() -> None:
     free flight and contact), zero at the in-contact equilibrium (xP, 0)."""
     from scipy.integrate import solve_ivp
 
-    from hyforce_mj.viz.plots import position_lyapunov
+    from hyforce_mj.viz.design_drawing import position_lyapunov
 
     des = hy.design(ke=10.0, be=0.3, fd=5.0)
     view = {"kp": 2.0, "x1d": des.x1d, "xP": des.xP}
@@ -153,7 +153,7 @@ def test_design_drawing_closed_ellipse_and_legend(sc) -> None:
     from matplotlib.figure import Figure
 
     from hyforce_mj.loop.summary import design_view
-    from hyforce_mj.viz.plots import design_limits, draw_design, ellipse_box, tangent_velocity
+    from hyforce_mj.viz.design_drawing import design_limits, draw_design, ellipse_box, tangent_velocity
 
     des = design_view(sc)
     x0, x1, y0, y1 = ellipse_box(des)
@@ -240,7 +240,7 @@ def test_affine_equilibria_closed_form() -> None:
     u = 20 x1 + 1 at -1/20 mm, unstable; u = fc - 20 x2 rests anywhere. Each point is a zero
     of the closed loop's u - fc, and the unilateral contact gives the same list."""
     from hyforce_mj.core.affine import Affine, AffineController, Measurement
-    from hyforce_mj.viz.plots import affine_equilibria
+    from hyforce_mj.viz.affine_drawing import affine_equilibria
 
     sc = _softland()
     law = sc.affine
@@ -265,7 +265,7 @@ def test_affine_runs_settle_at_the_drawn_equilibria() -> None:
     """A long exact run settles at the equilibrium of the mode it ends in: approach -> land ->
     force from x1 = -1 mm ends at rest at 0.5 mm (5 N); started in retract at -1 mm it ends at
     -2 mm in free flight."""
-    from hyforce_mj.viz.plots import affine_equilibria
+    from hyforce_mj.viz.affine_drawing import affine_equilibria
 
     sc = _softland()
     law = sc.affine
@@ -323,7 +323,7 @@ def test_built_in_portrait_keeps_its_drawing(sc) -> None:
 def test_mode_colours_by_name() -> None:
     """The same name has the same colour in every law; approach and position blue, force red
     (the built-in laws' colours by index); two modes of one law never share one."""
-    from hyforce_mj.viz.plots import MODE_COLOURS, mode_colours
+    from hyforce_mj.viz.colours import MODE_COLOURS, mode_colours
 
     assert mode_colours(["position", "force"]) == [MODE_COLOURS[0], MODE_COLOURS[1]]
     a = mode_colours(["approach", "land", "force"])
