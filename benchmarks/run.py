@@ -30,7 +30,7 @@ child processes). See benchmarks/README.md for the definitions and the results t
    map and at most 5 s, serial vs in 2 processes) in the same repetitions.
 3e. ``arm_sweep_scaling``: the same three for Table I on the arm (``--arm-ke``, default
    5,10,25,50; ``arm_nominal``, tol 0.01 mm), rows = stiffnesses.
-4. ``video_fps_ratio``: ``video.export_fps``: export frames/s over a bare Renderer loop.
+4. ``video_fps_ratio``: ``benchmarks.video_fps.export_fps``: export frames/s over a bare Renderer loop.
 5. ``arm_peak_rss_mb``: peak RSS of ``hyforce run`` on the arm for 240 s simulated (child
    process, ``os.wait4``), with a 60 s run for flatness (both draw the figures' 50 000 rows:
    a run shorter than 50 s draws fewer, a step of the figure, not of the duration).
@@ -510,8 +510,8 @@ def bench_arm_sweep(reps: int, kes: tuple[float, ...]) -> dict[str, Any]:
 # ---------------------------------------------------------------------------------- 4. video
 def bench_video(reps: int, quick: bool) -> dict[str, Any]:
     try:
-        vid = importlib.import_module("hyforce_mj.viz.video")
-        export_fps, opts_cls = vid.export_fps, vid.VideoOptions
+        from benchmarks.video_fps import export_fps
+        from hyforce_mj.viz.video import VideoOptions as opts_cls
     except (ImportError, AttributeError) as e:
         return {"available": False, "reason": f"hyforce_mj.viz.video not available ({e})"}
     opts = opts_cls(duration=1.0 if quick else 2.0)

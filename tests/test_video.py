@@ -17,7 +17,8 @@ import pytest
 
 import hyforce_mj as hy
 from hyforce_mj.cli import main
-from hyforce_mj.viz.video import MODE_RGB, PRESET_NAMES, Overlay, VideoOptions, VideoResult, export
+from hyforce_mj.viz.overlay import MODE_RGB, Overlay
+from hyforce_mj.viz.video import PRESET_NAMES, VideoOptions, VideoResult, export
 
 ROOT = Path(__file__).resolve().parents[1]
 NOMINAL = ROOT / "scenarios" / "paper_nominal.toml"
@@ -150,7 +151,7 @@ def test_overlay_scales_gauge_and_key() -> None:
     """Issue 11 item 14: force ticks and a time axis; a peak above the chart's top grows the
     scale instead of clipping; the normal-distance gauge puts x1 at its linear place between
     the start and 1.6 fd/ke (hand-checked); its marker is drawn there."""
-    from hyforce_mj.viz.video import _ticks
+    from hyforce_mj.viz.overlay import _ticks
 
     sc = hy.load(NOMINAL)  # x1(0) = -1 mm, fd/ke = 0.5 mm, fd = 5 N
     ov = Overlay(sc, 640, 480, 2.0)
