@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
-from hyforce_mj.core import robust as rb
+from hyforce_mj.core.robust import conditions as rb
 from hyforce_mj.core.design import (
     DesignRequest,
     design,
