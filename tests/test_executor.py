@@ -10,7 +10,8 @@ import time
 import pytest
 
 from hyforce_mj.errors import InputError
-from hyforce_mj.studies.executor import SINGLE_TASKS_PER_SLOT, Journal, batches, encoded, run_tasks
+from hyforce_mj.studies.journal import Journal, encoded
+from hyforce_mj.studies.pool import SINGLE_TASKS_PER_SLOT, batches, run_tasks
 
 
 def _square_pid(x: int) -> tuple[int, int]:

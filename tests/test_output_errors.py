@@ -160,7 +160,7 @@ def test_write_run_raises_output_error(tmp_path: Path, monkeypatch) -> None:
 
 
 def test_disk_fills_while_journaling_a_study(tmp_path: Path, capsys, monkeypatch) -> None:
-    import hyforce_mj.studies.executor as ex
+    import hyforce_mj.studies.journal as ex
 
     def write(fd: int, data: bytes) -> int:
         if b'"type":"record"' in data:

@@ -109,7 +109,8 @@ def test_study_bar_advances_while_its_first_cases_run(monkeypatch: pytest.Monkey
     import tqdm
 
     from hyforce_mj.studies import executor
-    from hyforce_mj.studies.executor import Journal, run_journaled
+    from hyforce_mj.studies.executor import run_journaled
+    from hyforce_mj.studies.journal import Journal
 
     monkeypatch.setattr(tqdm, "tqdm", _Bar)
     _Bar.seen = []

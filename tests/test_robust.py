@@ -17,7 +17,6 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
-from hyforce_mj.core.robust import conditions as rb
 from hyforce_mj.core.design import (
     DesignRequest,
     design,
@@ -27,6 +26,7 @@ from hyforce_mj.core.design import (
     q_matrix,
 )
 from hyforce_mj.core.robust import RobustDesign, describe, robust_design
+from hyforce_mj.core.robust import conditions as rb
 from hyforce_mj.errors import DesignError
 
 BOX = ((5.0, 20.0), (0.2, 0.4))  #: the issue's box [N/mm] x [N*s/mm]

@@ -64,7 +64,8 @@ from ..scenario import Scenario, as_scenario, from_dict
 from ..sim.budget import NO_LIMITS, Estimate, Hint, Limits, estimate_run, estimate_study
 from ..sim.budget import limits as make_limits
 from ..sim.trajectory import BOUNCE_DEFINITION, Metrics, false_detections
-from .executor import StudyResult, fingerprint, run_study
+from .executor import StudyResult, run_study
+from .journal import fingerprint
 from .lawset import (
     Settling,
     check_laws,

@@ -51,7 +51,8 @@ from ..sim.budget import NO_LIMITS, Estimate, Hint, Limits, estimate_run, estima
 from ..sim.budget import limits as make_limits
 from ..sim.sensing import describe_pipeline
 from ..sim.trajectory import BOUNCE_DEFINITION, COLUMNS, Solution, time_rms
-from .executor import StudyResult, fingerprint, run_study
+from .executor import StudyResult, run_study
+from .journal import fingerprint
 from .lawset import (
     check_laws,
     detection,

@@ -57,7 +57,8 @@ from ..scenario import Scenario, as_scenario, from_dict
 from ..sim.budget import NO_LIMITS, Estimate, Hint, Limits, estimate_run, estimate_study, sweep_runs_bound
 from ..sim.budget import limits as make_limits
 from ..sim.trajectory import BOUNCE_DEFINITION, Metrics
-from .executor import StudyResult, fingerprint, run_study, tick
+from .executor import StudyResult, run_study, tick
+from .journal import fingerprint
 from .lawset import (
     Settling,
     certificate_of,
