@@ -30,7 +30,8 @@ SCENARIOS = ROOT / "scenarios"
 _STATUS: list[Any] = []
 #: module-name prefixes that make a test module an arm test when it imports them at its top
 ARM_IMPORTS = ("hyforce_mj.arm", "mujoco", "pinocchio")
-NOT_CHECKED = "arm inner loop: not checked (no arm test collected)"
+NO_ARM = "no arm test collected"
+_ARM_COLLECTED: list[bool] = []
 
 
 def inner_loop_status() -> Any:
@@ -66,22 +67,28 @@ def pytest_report_header(config: pytest.Config) -> str:
 
 
 @pytest.hookimpl(trylast=True)  # after -m/-k deselection: only the tests that will run count
-def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
     modules = {id(m): m for m in (getattr(i, "module", None) for i in items) if m is not None}
     if any(touches_arm(m) for m in modules.values()):
-        inner_loop_status()  # build and self-check now, before the first test
+        _ARM_COLLECTED.append(True)
+        if not config.option.collectonly:
+            inner_loop_status()  # build and self-check now, before the first test
+
+
+def _not_checked() -> str:
+    return f"arm inner loop: not checked ({'collect only' if _ARM_COLLECTED else NO_ARM})"
 
 
 def pytest_report_collectionfinish(config: pytest.Config) -> str | None:
     if config.get_verbosity() < 0:
         return None
-    return _STATUS[0].line() if _STATUS else NOT_CHECKED
+    return _STATUS[0].line() if _STATUS else _not_checked()
 
 
-def pytest_terminal_summary(terminalreporter: Any) -> None:
-    if not _STATUS and "hyforce_mj.arm.plant" in sys.modules:  # a test used the arm lazily
-        inner_loop_status()
-    line = f"hyforce-mj tested {_STATUS[0].line()}" if _STATUS else f"hyforce-mj: {NOT_CHECKED}"
+def pytest_terminal_summary(terminalreporter: Any, config: pytest.Config) -> None:
+    if not _STATUS and not config.option.collectonly and "hyforce_mj.arm.plant" in sys.modules:
+        inner_loop_status()  # no arm test was collected, but the tests imported the arm
+    line = f"hyforce-mj tested {_STATUS[0].line()}" if _STATUS else f"hyforce-mj: {_not_checked()}"
     terminalreporter.write_line(line)
 
 

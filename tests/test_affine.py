@@ -91,6 +91,7 @@ def test_hybrid_as_data_equals_the_built_in_law() -> None:
     assert (a.design["gamma1"], a.design["gamma2"]) == (b.design["gamma1"], b.design["gamma2"])
 
 
+@pytest.mark.slow
 def test_hybrid_as_data_sampled_and_on_the_arm_same_trace() -> None:
     for plant, extra in (("reduced", {"noise": {"sample_time": 1e-3}}), ("arm", {})):
         d = hy.load(ROOT / "scenarios" / "affine_hybrid.toml").with_values(
@@ -226,6 +227,7 @@ def test_three_mode_strict_guard_returns_and_matches(tmp_path: Path) -> None:
     assert abs(res.summary.final_position - ref_x[0]) < 1e-7
 
 
+@pytest.mark.slow
 def test_jumps_csv_names_the_modes(tmp_path: Path) -> None:
     sc = _three_mode(tmp_path)
     res = hy.run(sc)

@@ -62,6 +62,7 @@ def _json(obj: dict) -> dict:
     return json.loads(dumps(obj))
 
 
+@pytest.mark.slow
 def test_summary_serialises_to_main_summary_json(nominal: hy.Scenario, tmp_path: Path) -> None:
     """The typed summary's dict is summary.json: the same keys, in the same order, and for
     the reduced runs the same values as main (62061f8) wrote."""

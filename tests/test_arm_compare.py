@@ -46,6 +46,7 @@ def _scenario(changes: dict) -> object:
     return from_dict(raw, name=sc.name)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("case", list(CASES))
 def test_arm_matches_reduced(case: str) -> None:
     r = compare(_scenario(CASES[case]))
@@ -60,6 +61,7 @@ def test_arm_matches_reduced(case: str) -> None:
     assert arm["max_tangential_drift_mm"] < 1e-3 and arm["max_orientation_drift_rad"] < 1e-6
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["discontinuous_bounce", "arm_nominal", "arm_soft", "arm_stiff",
                                   "arm_very_stiff", "arm_tilted", "arm_ur5", "fig8_ke25",
                                   "arm_natural_mass", "arm_noisy"])
@@ -86,6 +88,7 @@ def test_rows_are_aligned_by_instant() -> None:
     assert k.tolist() == [0, 1, 2] and rows[:, 1].tolist() == [0, 1, 1]
 
 
+@pytest.mark.slow
 def test_bouncing_case_bounces_on_both() -> None:
     """Discontinuous law, ke = 50 N/mm, start 5 mm away: the reduced model bounces twice."""
     sc = _scenario({"environment": {"ke": 50.0}, "controller": {"law": "discontinuous"},
@@ -106,6 +109,7 @@ def test_compare_cli_json_keys(tmp_path: Path, capsys) -> None:
     assert set(d["switches"]) == {"reduced", "arm"} and set(d["bounces"]) == {"reduced", "arm"}
 
 
+@pytest.mark.slow
 def test_arm_run_summary_has_arm_keys(tmp_path: Path, capsys) -> None:
     assert main(["run", str(ARM), "--out", str(tmp_path / "a"), "--json"]) == 0
     s = json.loads(capsys.readouterr().out)
@@ -118,6 +122,7 @@ def test_arm_run_summary_has_arm_keys(tmp_path: Path, capsys) -> None:
     assert len(s["peak_torque_ratio"]) == 7 and max(s["peak_torque_ratio"]) < 1.0
 
 
+@pytest.mark.slow
 def test_arm_run_is_bit_reproducible(tmp_path: Path) -> None:
     sc = str(ARM)
     for d in ("a", "b"):

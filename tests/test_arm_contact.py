@@ -13,6 +13,7 @@ from hyforce_mj.arm.plant import ArmPlant
 KE_VALUES = [1.0, 5.0, 10.0, 25.0, 50.0, 100.0, 200.0, 500.0]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("ke", KE_VALUES)
 def test_calibration_within_one_percent(ke: float) -> None:
     c = calibrate("panda", ke, 0.3, timestep=ArmConfig().timestep)

@@ -62,6 +62,7 @@ SLIDING = {"arm_slide_circle": {"task": {"settle": 0.5}},
            "arm_slide_v50_mu0p2": {"task": {"settle": 0.5, "length": 40.0}}}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["arm_nominal", "arm_ur5", "arm_tilted", "arm_natural_mass",
                                   *SLIDING])
 def test_native_run_matches_python_loop(name: str, monkeypatch: pytest.MonkeyPatch) -> None:
@@ -112,6 +113,7 @@ def test_native_divergence_raises_run_error() -> None:
     assert p.metrics()["physics_steps"] > 0
 
 
+@pytest.mark.slow
 def test_native_calibration_reads_applied_force() -> None:
     """calibrate() reads last_applied_force each physics step: same fit on both loops."""
     from hyforce_mj.arm.calibration import calibrate
@@ -142,6 +144,7 @@ def _fake_compiler(tmp_path: Path) -> Path:
     return script
 
 
+@pytest.mark.slow
 def test_build_is_locked_and_atomic(tmp_path: Path) -> None:
     """Two processes building at once compile once; the cached file is whole."""
     cxx = _fake_compiler(tmp_path)

@@ -159,6 +159,7 @@ def test_reference_lies_in_the_tilted_plane(path: str) -> None:
 
 
 # ------------------------------------------------------------------- today's code path kept
+@pytest.mark.slow
 def test_frictionless_static_task_is_bit_identical_to_no_task() -> None:
     """mu = 0 and [task] path = "none" change nothing: the trace is bit for bit today's
     (the code path without both); the task only adds the summary's sliding block."""
@@ -175,6 +176,7 @@ def test_frictionless_static_task_is_bit_identical_to_no_task() -> None:
         assert sa[k] == sb[k], k
 
 
+@pytest.mark.slow
 def test_static_task_with_friction_changes_no_trace() -> None:
     """With mu > 0 a static [task] only records: the trace equals the one without [task]."""
     sc = load(ROOT / "scenarios" / "arm_slide_static.toml").with_values(run={"duration": 2.0})
@@ -200,6 +202,7 @@ def _discrete_pd(t0: float, t_end: float, dt: float, kh: float, dh: float, v: fl
     return tk, p - s
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("case", ["v50_mu0", "v50_mu0.5"])
 def test_tracking_error_is_the_discrete_pd(runs: dict, case: str) -> None:
     """The arm's tangential error follows the 1-D semi-implicit Euler PD model (the half-step
@@ -224,6 +227,7 @@ def test_tracking_error_is_the_discrete_pd(runs: dict, case: str) -> None:
 
 
 # ------------------------------------------------------------------------------ the contact
+@pytest.mark.slow
 def test_friction_on_the_cone_and_the_same_step_force() -> None:
     """Mid-cruise: MuJoCo's own solve (mj_forward under the OSC torque, mj_contactForce)
     gives |f_t| = mu f_n (elliptic cone, sliding) opposite to the contact point's tangential
@@ -258,6 +262,7 @@ def test_friction_on_the_cone_and_the_same_step_force() -> None:
     assert cos < -1 + 1e-6  # the friction on the tip opposes its velocity
 
 
+@pytest.mark.slow
 def test_sliding_normal_shift_is_the_soft_cone_bias() -> None:
     """MuJoCo's sliding normal force f_n = (f_KV + mu D_n |jar_t|)/(1 + mu^2/impratio) with
     D_n |jar_t| = b_t |v| while cruising: the force loop keeps f_n = fd, so x1 sits lower by
@@ -279,6 +284,7 @@ def test_sliding_normal_shift_is_the_soft_cone_bias() -> None:
         assert np.max(np.abs(a[keep, 4] - 5.0)) < band, kind  # f_n still regulated
 
 
+@pytest.mark.slow
 def test_sliding_band_at_mu0_is_the_static_press_up_to_first_order_in_dt() -> None:
     """At mu = 0 sliding leaves the normal force as in the static press but for the Euler
     step's O(dt) term: max |fc_slide - fc_static| over the motion halves with the timestep."""
@@ -330,6 +336,7 @@ def test_prediction_errors_and_no_false_release(runs: dict) -> None:
     assert sl["moving_complete"] and sl["force_band_max_n"] < 1e-3
 
 
+@pytest.mark.slow
 def test_frictionless_slide_matches_the_reduced_model() -> None:
     """compare's bounds on the mu = 0 slide: dx1 <= 1 % of fd/ke, force <= 2 % of fd."""
     r = compare(_sc(environment={"mu": 0.0}))
@@ -354,6 +361,7 @@ def test_false_release_definition() -> None:
 
 
 # ----------------------------------------------------------------------------- the outputs
+@pytest.mark.slow
 def test_run_folder_summary_has_the_sliding_block(tmp_path: Path) -> None:
     import json
 
@@ -372,6 +380,7 @@ def test_run_folder_summary_has_the_sliding_block(tmp_path: Path) -> None:
     assert s["max_friction_prediction_error_n"] < 1e-6
 
 
+@pytest.mark.slow
 def test_study_writes_tables_and_figures(tmp_path: Path) -> None:
     from PIL import Image
 

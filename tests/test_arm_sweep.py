@@ -4,9 +4,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import pytest
+
 import hyforce_mj as hy
 
 ARM = Path(__file__).resolve().parents[1] / "scenarios/arm_nominal.toml"
+pytestmark = pytest.mark.slow  # an arm sweep
 
 
 def test_arm_boundary_matches_reduced(tmp_path: Path) -> None:

@@ -71,6 +71,7 @@ def arm_run(config: ArmConfig, ke: float, n_ctrl: int) -> tuple[np.ndarray, ArmP
 CASES = [("flat", "panda", 0.0), ("tilt30", "panda", 30.0), ("ur5", "ur5", 0.0)]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("ke", [5.0, 10.0, 25.0, 50.0])
 @pytest.mark.parametrize("name,robot,tilt", CASES)
 def test_arm_tracks_reduced_model(name: str, robot: str, tilt: float, ke: float) -> None:

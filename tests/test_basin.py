@@ -98,6 +98,7 @@ def test_x2_zero_row_matches_the_sweep_boundaries(sc):
         assert list(st) == ["clean" if x > x0 else "bounce" for x in x1], law
 
 
+@pytest.mark.slow
 def test_cells_agree_with_long_independent_runs(sc, fresh):
     """Every start of the small map against a 60 s run straight through run()."""
     _, res = fresh
@@ -116,6 +117,7 @@ def test_cells_agree_with_long_independent_runs(sc, fresh):
     assert counts["hybrid"]["bounce"] > 0 and counts["hybrid"]["clean"] > 0
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("sample_time", [0.0, 1e-3])
 def test_early_stop_equals_full_length_runs(sc, sample_time):
     """The certificate against full-length runs, start by start (exact and sampled loop)."""
@@ -131,6 +133,7 @@ def test_early_stop_equals_full_length_runs(sc, sample_time):
     assert all(r["certified"] == 1 for r in stopped)
 
 
+@pytest.mark.slow
 def test_arm_early_stop_and_agreement_with_reduced(sc):
     """On the arm (3x3, hybrid, 2.5 s): early-stopped statuses equal full-length ones, and
     the agreement with the reduced map is reported."""
@@ -147,6 +150,7 @@ def test_arm_early_stop_and_agreement_with_reduced(sc):
     assert early.meta["agreement"]["hybrid"] == pytest.approx(same)
 
 
+@pytest.mark.slow
 def test_resumed_map_equals_fresh(sc, fresh, tmp_path):
     out, res = fresh
     lines = (out / "journal.jsonl").read_text().splitlines()
@@ -158,6 +162,7 @@ def test_resumed_map_equals_fresh(sc, fresh, tmp_path):
         assert (tmp_path / f).read_bytes() == (out / f).read_bytes(), f
 
 
+@pytest.mark.slow
 def test_two_workers_and_dask_equal_one(sc, fresh, tmp_path):
     out, _ = fresh
     hy.basin(sc, SMALL, tmp_path / "w2", workers=2, figures=False)
@@ -192,6 +197,7 @@ def test_in_memory_writes_nothing(sc, fresh, tmp_path, monkeypatch):
     assert res.table.to_csv() == (fresh[0] / "basin.csv").read_text()
 
 
+@pytest.mark.slow
 def test_cli(tmp_path, capsys):
     out = tmp_path / "b"
     assert main(["basin", str(NOMINAL), "--x1", "-40:0:3", "--x2", "0:100:2", "--laws",
@@ -217,6 +223,7 @@ def test_other_params_in_the_same_folder_are_refused(sc, fresh):
     assert e.value.field == "basin.out"
 
 
+@pytest.mark.slow
 def test_sigkill_and_restart_gives_identical_files(tmp_path):
     """``hyforce basin`` killed (SIGKILL) mid-map and run again: the same files as a map that
     ran through (sampled loop, so each start takes a while)."""

@@ -7,7 +7,10 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
+pytestmark = pytest.mark.slow  # the benchmark command and a Dask cluster, in subprocesses
 
 
 def test_benchmark_command_prints_the_contract() -> None:

@@ -62,6 +62,7 @@ def test_counts_follow_the_closed_forms() -> None:
     assert big.rows == 1e12 + 1
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name,dur", [("paper_nominal", None), ("fig9_sigma0p5", None),
                                       ("discontinuous_bounce", None), ("arm_nominal", 2.0)])
 def test_estimate_against_the_files_a_run_writes(tmp_path: Path, name: str, dur: float | None
@@ -163,6 +164,7 @@ def test_the_duration_slip_is_one_line_exit_2(tmp_path: Path, capsys) -> None:
     assert not out.exists() and list(tmp_path.iterdir()) == [tmp_path / "slip.toml"]
 
 
+@pytest.mark.slow
 def test_max_rows_flag_raises_and_lowers_the_limit(tmp_path: Path, capsys) -> None:
     sc = _slip(tmp_path, "1.0")  # 1001 grid rows
     assert main(["run", str(sc), "--out", str(tmp_path / "a"), "--max-rows", "1000"]) == 2

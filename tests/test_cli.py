@@ -33,12 +33,14 @@ def test_bare_and_version_print_the_verbs(capsys: pytest.CaptureFixture[str]) ->
         assert f"  {v.NAME:<10}  {v.SUMMARY}" in lines
 
 
+@pytest.mark.slow
 def test_console_entry_points() -> None:
     for cmd in ([sys.executable, "-m", "hyforce_mj.cli", "--version"],):
         r = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
         assert r.returncode == 0 and r.stdout.startswith("hyforce "), r.stderr
 
 
+@pytest.mark.slow
 def test_debug_after_the_verb(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     bad = tmp_path / "bad.toml"
     bad.write_text("[environment]\nke = -1.0\n")

@@ -54,6 +54,7 @@ def test_compare_nominal_within_bounds() -> None:
     assert r["switch_time_diff_max"] <= 1e-3 + 1e-12
 
 
+@pytest.mark.slow
 def test_one_second_video(tmp_path: Path) -> None:
     import imageio.v2 as iio
 
@@ -67,6 +68,7 @@ def test_one_second_video(tmp_path: Path) -> None:
     assert float(np.std(frames[-1])) > 5.0  # a rendered scene, not a blank frame
 
 
+@pytest.mark.slow
 def test_native_matches_python_reference() -> None:
     from hyforce_mj.arm import native
     from hyforce_mj.run import run

@@ -17,6 +17,7 @@ sys.path.insert(0, str(ROOT / "examples"))
 from custom_controller import controller_for  # noqa: E402
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("plant", ["reduced", "arm"])
 def test_unfiltered_python_law_is_the_built_in_law(plant: str) -> None:
     """tau = 0: the Python object decides as the built-in Hc at every sample (same noise,
@@ -43,6 +44,7 @@ def test_python_controller_on_a_noise_free_reduced_scenario_runs_sampled() -> No
     assert abs(res.summary.switch_times[0] - exact.switch_times[0]) <= 1e-3
 
 
+@pytest.mark.slow
 def test_example_runs_on_both_plants(tmp_path: Path) -> None:
     r = subprocess.run([sys.executable, str(ROOT / "examples" / "custom_controller.py")],
                        capture_output=True, text=True, timeout=600, cwd=tmp_path)

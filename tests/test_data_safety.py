@@ -67,6 +67,7 @@ def _one_line_refusal(err: str, *names: str) -> None:
         assert n in err, (n, err)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("verb", list(FOLDER_VERBS))
 def test_folder_verbs_keep_a_users_files(verb: str, tmp_path: Path,
                                          capsys: pytest.CaptureFixture[str]) -> None:
@@ -109,6 +110,7 @@ def test_a_users_file_at_a_result_name_is_never_replaced(verb: str, tmp_path: Pa
     assert _snapshot(p) == before
 
 
+@pytest.mark.slow
 def test_an_empty_or_own_folder_needs_no_force(tmp_path: Path,
                                                capsys: pytest.CaptureFixture[str]) -> None:
     argv, results = FOLDER_VERBS["run"]
@@ -123,6 +125,7 @@ def test_an_empty_or_own_folder_needs_no_force(tmp_path: Path,
     capsys.readouterr()
 
 
+@pytest.mark.slow
 def test_dot_dotdot_home_and_root(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
                                   capsys: pytest.CaptureFixture[str]) -> None:
     argv, results = FOLDER_VERBS["run"]
@@ -162,6 +165,7 @@ FILE_VERBS = {  # verb -> argv without --out (each writes one FILE)
 }
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("verb", list(FILE_VERBS))
 def test_file_verbs_replace_only_their_own_file(verb: str, tmp_path: Path,
                                                 capsys: pytest.CaptureFixture[str]) -> None:
@@ -221,6 +225,7 @@ def test_a_killed_writers_stage_is_removed_and_is_not_foreign(tmp_path: Path) ->
     assert not stale.exists() and (p / "a.txt").read_text() == "2"
 
 
+@pytest.mark.slow
 def test_python_api_refuses_too(tmp_path: Path) -> None:
     import hyforce_mj as hy
 

@@ -9,6 +9,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
+pytestmark = pytest.mark.slow  # a user's whole tour in a subprocess
 
 
 def test_notebook_tour(tmp_path: Path) -> None:

@@ -24,6 +24,7 @@ def _fails_on_7(x: int) -> int:
     return x
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("workers", [1, 2, 3])
 @pytest.mark.parametrize("n", [1, 2, 5, 40])
 def test_every_task_once_with_its_result(workers: int, n: int) -> None:
@@ -61,6 +62,7 @@ def test_dask_missing_names_the_extra(monkeypatch: pytest.MonkeyPatch) -> None:
         list(run_tasks(_square_pid, [1, 2], workers=2, scheduler="local"))
 
 
+@pytest.mark.slow
 def test_workers_die_with_a_killed_parent(tmp_path) -> None:
     """kill -9 of a running `hyforce sweep --workers 2`: its forked worker ends too (it used to
     run on at 100 % CPU), and resuming gives the table of an uninterrupted run."""
@@ -120,6 +122,7 @@ def test_dask_batches_cover_every_task_once_largest_first(n: int, slots: int) ->
     assert max(first) - min(first) >= n - 2 * slots * 2
 
 
+@pytest.mark.slow
 def test_dask_batches_give_every_task_once_with_its_result() -> None:
     """A LocalCluster of 2 workers: 40 tasks (batched) each once with its own result."""
     pytest.importorskip("distributed")

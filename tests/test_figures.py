@@ -41,6 +41,7 @@ def test_fig8_one_line_per_stiffness(sc, tmp_path: Path) -> None:
         assert hy.run(figures.redesign(sc, ke)).summary.bounces == 0
 
 
+@pytest.mark.slow
 def test_fig7_fig9(sc, tmp_path: Path) -> None:
     p, res = figures.fig7(sc, tmp_path / "f7.png")
     assert _png_size(p) == (975, 715)
@@ -68,6 +69,7 @@ def test_sweep_plot(tmp_path: Path) -> None:
     assert e.value.field == "figures.sweep" and "x0_hybrid" in e.value.message
 
 
+@pytest.mark.slow
 def test_from_runs_and_cli(sc, tmp_path: Path) -> None:
     a, b = tmp_path / "a", tmp_path / "b"
     hy.write_run(hy.run(sc.with_values(run={"duration": 3.0})), a)
@@ -109,6 +111,7 @@ def test_boundaries_read_both_table_formats(tmp_path: Path) -> None:
     assert figures._reasons(t) == {("threshold", 1.0): "zeno"}  # marked on the plot, not dropped
 
 
+@pytest.mark.slow
 def test_fig9_noise_is_the_shipped_noise_set(sc, tmp_path: Path) -> None:
     """One source of truth: Fig. 9's noisy runs are the shipped fig9_sigma*.toml runs (same
     sigma, sample time, seed, hence the same switch counts the README quotes)."""

@@ -59,6 +59,7 @@ CASES = [
 ]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("a0", "a1", "b0", "gc", "x0", "horizon"), CASES)
 def test_crossing_matches_dense_reference(a0, a1, b0, gc, x0, horizon) -> None:
     g = LinearGuard(*gc)
@@ -77,6 +78,7 @@ def test_crossing_matches_dense_reference(a0, a1, b0, gc, x0, horizon) -> None:
         assert g.value(y1, y2) >= 0.0
 
 
+@pytest.mark.slow
 def test_random_flows_against_reference() -> None:
     rng = np.random.default_rng(7)
     checked = 0

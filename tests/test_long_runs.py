@@ -83,6 +83,7 @@ def _phase_peaks(durations: tuple[float, ...]) -> list[dict]:
     return out
 
 
+@pytest.mark.slow
 def test_arm_run_memory_does_not_grow_with_duration() -> None:
     """Least-squares slopes against the simulated duration (60, 150, 240 s arm runs), each
     < 0.5 MB per simulated minute: of the peak RSS from the built plant to the figures (the
@@ -155,6 +156,7 @@ def test_decimation_picks_evenly_spaced_rows_as_copies() -> None:
     np.testing.assert_array_equal(_decimated(small), small.array())  # all rows of a short run
 
 
+@pytest.mark.slow
 def test_result_writing_memory_does_not_grow_with_the_trace(
         tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     """Peak of the Python-tracked allocations (tracemalloc: numpy arrays, the CSV text, the
@@ -183,6 +185,7 @@ def test_result_writing_memory_does_not_grow_with_the_trace(
     assert peaks[1] - peaks[0] < 0.5, peaks
 
 
+@pytest.mark.slow
 def test_thousand_run_montecarlo_has_flat_memory(tmp_path: Path) -> None:
     sc = _scenario(tmp_path, "mc", "paper_nominal.toml", run={"duration": 0.5})
     base = [sys.executable, "-m", "hyforce_mj.cli", "montecarlo", str(sc), "--sigma", "0.5",

@@ -134,6 +134,7 @@ def robust_doc(ke: float, be: float, **extra: Any) -> dict[str, Any]:
     return d
 
 
+@pytest.mark.slow
 def test_robust_scenario_takes_the_robust_design(tmp_path: Path) -> None:
     sc = load(SCEN / "robust_box.toml")
     rd = robust_design((5.0, 20.0), (0.2, 0.4), FD)

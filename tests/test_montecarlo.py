@@ -32,6 +32,7 @@ def mc(sc, tmp_path_factory):
     return out, params, {r["law"]: r for r in res.rows}
 
 
+@pytest.mark.slow
 def test_hysteresis_switches_far_less_than_threshold(mc):
     out, _, rows = mc
     h, t = rows["hybrid"], rows["threshold"]

@@ -21,6 +21,7 @@ def _switches(sc, law: str, seed: int, sigma: float = 0.5) -> tuple[int, int, fl
     return s.switches, s.bounces, s.final_position
 
 
+@pytest.mark.slow
 def test_hysteresis_switches_far_less_than_threshold(nominal) -> None:
     hyb = [_switches(nominal, "hybrid", k) for k in range(5)]
     thr = [_switches(nominal, "threshold", k) for k in range(5)]

@@ -62,6 +62,7 @@ def test_table1_rows_are_a_fresh_sweep(tmp_path: Path) -> None:
         assert float(row[2]) == PAPER[ke][0] and float(row[4]) == PAPER[ke][1]
 
 
+@pytest.mark.slow
 def test_monte_carlo_row_is_fresh() -> None:
     """The hybrid, sigma = 0.01 N row of the reduced Monte Carlo (20 seeded runs; the seeds
     depend on the sigma's index, 0 here, so this row is the full table's)."""

@@ -43,6 +43,7 @@ sections = st.sampled_from(["plant", "environment", "controller", "initial", "no
                             "arm", "plnt"])
 
 
+@pytest.mark.slow
 @settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(st.dictionaries(sections, st.one_of(scalars, st.dictionaries(keys, scalars, max_size=4)),
                        max_size=4))
@@ -204,6 +205,7 @@ def test_result_files_follow_the_umask(tmp_path: Path) -> None:
     assert stat.S_IMODE((tmp_path / "run" / "y.txt").stat().st_mode) == 0o644
 
 
+@pytest.mark.slow
 def test_killed_run_leaves_whole_folder_or_none(tmp_path: Path) -> None:
     """SIGKILL at several moments of `hyforce run`: the folder is complete or absent."""
     doc = json.loads(json.dumps(NOMINAL))

@@ -87,6 +87,7 @@ CASES = [  # (ke_range, be_range, fd, keyword arguments)
 ]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("ke", "be", "fd", "kw"), CASES)
 def test_every_plant_of_the_box_meets_every_condition(ke, be, fd, kw) -> None:
     rd = robust_design(ke, be, fd, **kw)
@@ -95,6 +96,7 @@ def test_every_plant_of_the_box_meets_every_condition(ke, be, fd, kw) -> None:
     assert all(c.margin > 0 for c in rd.conditions)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("ke", "be", "fd", "kw"), CASES)
 def test_bounds_are_the_grid_extremes_and_attained(ke, be, fd, kw) -> None:
     """Each condition's bound is never beaten on the grid (certified), and design.py at the
@@ -196,6 +198,7 @@ def test_closed_forms_equal_design_py() -> None:
 
 
 # ----------------------------------------------------------------------------- the certificate
+@pytest.mark.slow
 def test_enclosures_bound_every_point_of_random_sub_boxes() -> None:
     """The monotonicity each enclosure rests on, checked on dense grids of random sub-boxes
     (a wrong direction in robust._Plants makes some point beat its box's bound)."""
@@ -213,6 +216,7 @@ def test_enclosures_bound_every_point_of_random_sub_boxes() -> None:
                 assert max(vals) <= U + 1e-12 * abs(U), (name, cert, b)
 
 
+@pytest.mark.slow
 def test_exact_k_minus_sup_against_a_dense_search() -> None:
     """k- is the one fixed-ratio quantity not monotone in ke: its sup from the cubic's roots."""
     rng = np.random.default_rng(5)

@@ -108,6 +108,7 @@ def test_design_cli_refuses_infeasible(capsys) -> None:
     assert main(["design", "--ke", "x", "--be", "0.3", "--fd", "5"]) == 2
 
 
+@pytest.mark.slow
 def test_run_nominal_writes_results(tmp_path: Path, capsys, nominal_path: Path) -> None:
     out = tmp_path / "nom"
     assert main(["run", str(nominal_path), "--out", str(out), "--json"]) == 0
@@ -132,6 +133,7 @@ def test_run_nominal_writes_results(tmp_path: Path, capsys, nominal_path: Path) 
     assert (out / "phase.png").stat().st_size > 10_000
 
 
+@pytest.mark.slow
 def test_trajectory_is_bit_reproducible(tmp_path: Path, nominal_path: Path) -> None:
     for d in ("a", "b"):
         assert main(["run", str(nominal_path), "--out", str(tmp_path / d)]) == 0
@@ -169,6 +171,7 @@ def test_shipped_scenarios_load_by_name_from_anywhere(tmp_path: Path, monkeypatc
     assert load("paper_nominal.toml").run.duration == 2.5  # a user's own file wins
 
 
+@pytest.mark.slow
 def test_bilateral_on_the_arm_is_said_once_and_recorded(tmp_path: Path, capsys) -> None:
     """--plant arm on a bilateral reduced scenario: one stderr line and summary notes."""
     out = tmp_path / "arm"
@@ -183,6 +186,7 @@ def test_bilateral_on_the_arm_is_said_once_and_recorded(tmp_path: Path, capsys) 
     assert s["impact_exceeds_v_max"] is False  # 2.5 mm/s against v* = 4.4 mm/s
 
 
+@pytest.mark.slow
 def test_impact_above_v_star_is_flagged(tmp_path: Path) -> None:
     """arm_natural_mass hits at ~34 mm/s against its design's v* = 4.4 mm/s."""
     out = tmp_path / "nat"
@@ -258,6 +262,7 @@ BE_NOTE = ("environment.be: 300 N*s/mm is above 100 N*s/mm (over 100x any real c
            "damping); N*s/m typed as N*s/mm? 300 N*s/m = 0.3 N*s/mm")
 
 
+@pytest.mark.slow
 def test_a_surface_in_si_units_is_noted_on_the_reduced_model(tmp_path: Path,
                                                              capsys: pytest.CaptureFixture[str]
                                                              ) -> None:

@@ -192,16 +192,19 @@ HEADLINES = {
 }
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ALL)
 def test_headline(results: dict, name: str) -> None:
     HEADLINES[name](results[name])
 
 
+@pytest.mark.slow
 def test_noise_raises_switching_monotonically(results: dict) -> None:
     sw = [results[f"fig9_sigma{s}"]["switches"] for s in ("0p01", "0p5", "1p0", "2p0")]
     assert sw == sorted(sw) and sw[-1] > 10 * sw[0]
 
 
+@pytest.mark.slow
 def test_arm_variants_agree_with_nominal(results: dict) -> None:
     """Same scenario on a tilted plate and on the UR5: same switch time within 1 ms."""
     t0 = results["arm_nominal"]["switch_times"][0]
@@ -209,6 +212,7 @@ def test_arm_variants_agree_with_nominal(results: dict) -> None:
         assert abs(results[name]["switch_times"][0] - t0) <= 1e-3
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ALL)
 def test_figures_written(results: dict, name: str) -> None:
     from PIL import Image

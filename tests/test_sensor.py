@@ -115,6 +115,7 @@ def test_no_sensor_table_is_bit_identical_and_noise_still_works() -> None:
     assert c.fm[0] - a.fm[0] == pytest.approx(0.25, abs=1e-15)
 
 
+@pytest.mark.slow
 def test_first_false_detection_is_at_bias_gamma2() -> None:
     sc = load(NOMINAL)
     bt = bias_threshold(sc, lo=1.5, hi=2.5, tol=1e-5)
@@ -161,6 +162,7 @@ def test_arm_bias_equilibrium_and_delay_shift() -> None:
     assert np.array_equal(fm[3:], fc[:-3] + 0.5)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("tare", [False, True])
 def test_wrist_sensor_reads_the_contact_force_at_rest_and_the_tool_inertia_in_flight(
         tare: bool) -> None:

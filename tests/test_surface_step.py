@@ -106,6 +106,7 @@ def test_sampled_reduced_plant_splits_the_step_inside_a_period() -> None:
     assert res.fc[i - 1] == pytest.approx(10.0 * res.x1[i - 1] + 0.3 * res.x2[i - 1], rel=1e-12)
 
 
+@pytest.mark.slow
 def test_arm_step_changes_the_plate_and_agrees_with_the_reduced_model() -> None:
     """On the arm the plate's calibrated solref changes at t_s: the force jumps to
     ke2 x1 + be x2 there. Softer (10 -> 6): no switch, the end at x1 = fd/ke2 as on the
@@ -150,6 +151,7 @@ def test_bad_steps_are_refused_naming_the_field(step: Any, field: str) -> None:
     assert e.value.field == field
 
 
+@pytest.mark.slow
 def test_cli_run_reports_the_step(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     from hyforce_mj.cli import main
 

@@ -49,6 +49,7 @@ def reference(sc, tmp_path_factory):
     return out
 
 
+@pytest.mark.slow
 def test_design_columns_match_table1(full):
     out, cases, _ = full
     lines = (out / "table.csv").read_text().splitlines()
@@ -70,6 +71,7 @@ def _bounced(sc, ke: float, law: str, x1: float) -> bool:
     return m.bounces > 0 or m.termination != "time"
 
 
+@pytest.mark.slow
 def test_boundaries_verified_by_run(sc, full):
     _, cases, _ = full
     for (ke, law), c in cases.items():
@@ -111,6 +113,7 @@ def _records(out: Path) -> list[str]:
     return p.read_text().splitlines()[1:] if p.exists() else []
 
 
+@pytest.mark.slow
 def test_sigkill_and_restart_gives_identical_table(reference, tmp_path):
     out = tmp_path / "killed"
     # niced: the poll below must not lose the CPU to the sweep between the 2nd record and the
@@ -141,11 +144,13 @@ def test_two_workers_equal_one(sc, reference, tmp_path):
     assert (tmp_path / "table.md").read_bytes() == (reference / "table.md").read_bytes()
 
 
+@pytest.mark.slow
 def test_dask_local_cluster_equals_local(sc, reference, tmp_path):
     hy.sweep(sc, hy.SweepParams(ke=KE_SMALL), tmp_path, workers=2, scheduler="local")
     assert (tmp_path / "table.csv").read_bytes() == (reference / "table.csv").read_bytes()
 
 
+@pytest.mark.slow
 def test_dask_scheduler_address_equals_local(sc, reference, tmp_path):
     from distributed import LocalCluster
 

@@ -32,6 +32,7 @@ def film(tmp_path_factory: pytest.TempPathFactory) -> tuple[VideoResult, list[np
     return res, frames
 
 
+@pytest.mark.slow
 def test_frame_count_and_size(film: tuple[VideoResult, list[np.ndarray]]) -> None:
     res, frames = film
     # frames at t = k/fps, k = 0 .. round(duration*fps) - 1 (t = 0 included, t = duration not)
@@ -41,6 +42,7 @@ def test_frame_count_and_size(film: tuple[VideoResult, list[np.ndarray]]) -> Non
     assert not list(res.path.parent.glob(".*partial*"))
 
 
+@pytest.mark.slow
 def test_frames_not_blank_and_move(film: tuple[VideoResult, list[np.ndarray]]) -> None:
     res, frames = film
     first, last = frames[0].astype(float), frames[-1].astype(float)
@@ -58,6 +60,7 @@ def _badge(frame: np.ndarray) -> np.ndarray:
     return frame[y0:y1, x0:x1].reshape(-1, 3).astype(float).mean(axis=0)
 
 
+@pytest.mark.slow
 def test_mode_badge_colour(film: tuple[VideoResult, list[np.ndarray]]) -> None:
     res, frames = film
     assert len(res.switch_times) == 1
@@ -88,6 +91,7 @@ def test_failed_render_leaves_nothing(tmp_path: Path, monkeypatch: pytest.Monkey
     assert sorted(p.name for p in tmp_path.iterdir()) == ["f.mp4"]
 
 
+@pytest.mark.slow
 def test_killed_render_leaves_no_output(tmp_path: Path) -> None:
     out = tmp_path / "k.mp4"
     code = (f"import hyforce_mj as hy; hy.video({str(NOMINAL)!r}, {str(out)!r}, "
@@ -136,6 +140,7 @@ def test_bad_paths(tmp_path: Path) -> None:
     assert not list(tmp_path.iterdir())
 
 
+@pytest.mark.slow
 def test_cli(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["video", str(NOMINAL), "--out", str(tmp_path / "c.mp4"), "--width", "64",
                  "--height", "48", "--fps", "10", "--duration", "0.5", "--no-progress"]) == 0
