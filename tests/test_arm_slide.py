@@ -301,6 +301,7 @@ def test_sliding_band_at_mu0_is_the_static_press_up_to_first_order_in_dt() -> No
     assert 1.8 < diffs[0] / diffs[1] < 2.2, diffs
 
 
+@pytest.mark.slow
 def test_static_creep_is_below_the_leak_bound(runs: dict) -> None:
     """Static press on the 30-degree plate, mu = 0.5: the shaped loop cancels the friction
     rows, so what friction can add to the frictionless drift is the prediction error's:
@@ -324,6 +325,7 @@ def test_static_creep_is_below_the_leak_bound(runs: dict) -> None:
     assert s["max_tangential_drift_mm"] < 1e-3
 
 
+@pytest.mark.slow
 def test_prediction_errors_and_no_false_release(runs: dict) -> None:
     for label in ("v50_mu0.5", "static_mu0.5"):
         s = runs[label][0].summary()

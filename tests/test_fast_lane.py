@@ -9,6 +9,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 HEAVY = ("mujoco", "pinocchio", "hyforce_mj.arm", "hyforce_mj.arm.native")
 # a pytest plugin (passed with -p, independent of conftest) that records, as the session ends,
@@ -46,6 +48,7 @@ def test_a_file_without_arm_tests_never_touches_the_arm(tmp_path: Path) -> None:
     assert "hyforce-mj: arm inner loop: not checked (no arm test collected)" in r.stdout
 
 
+@pytest.mark.slow
 def test_the_record_sees_mujoco_when_a_test_imports_it(tmp_path: Path) -> None:
     """The control: the same plugin, outside this suite, on a test that imports mujoco."""
     (tmp_path / "pytest.ini").write_text("[pytest]\n")

@@ -42,6 +42,7 @@ def test_mismatch_gains_are_the_beliefs_design() -> None:
     assert (c.design_ke, c.design_be) == (10.0, 0.3)
 
 
+@pytest.mark.slow
 def test_mismatch_reduced_run_settles_at_the_true_equilibrium(tmp_path: Path) -> None:
     sc = load(SCEN / "mismatch_ke25.toml")
     res = run(sc)

@@ -55,6 +55,7 @@ def test_hysteresis_switches_far_less_than_threshold(mc):
     assert "| hybrid | 0.5 | 8 | 0 |" in (out / "montecarlo.md").read_text()
 
 
+@pytest.mark.slow
 def test_seeds_reproduce_runs(sc, mc):
     out, params, _ = mc
     journal = [json.loads(x) for x in (out / "journal.jsonl").read_text().splitlines()[1:]]
@@ -110,6 +111,7 @@ def test_cli_reports_flags(capsys) -> None:
 
 
 # ----------------------------------------------------------------------------- surface box
+@pytest.mark.slow
 def test_surface_box_draws_the_truth_and_keeps_the_design(sc, tmp_path) -> None:
     """--ke 5:20 --be 0.2:0.4: each run's true (ke, be) is the documented uniform draw, the
     controller keeps the nominal design (belief ke = 10), and the force law's equilibrium

@@ -137,6 +137,7 @@ def test_disk_fills_while_writing_the_run_folder(tmp_path: Path, capsys, monkeyp
     assert sorted(p.name for p in tmp_path.iterdir()) == ["short.toml"]  # no half folder, no temp
 
 
+@pytest.mark.slow
 def test_disk_full_keeps_the_previous_folder_whole(tmp_path: Path, capsys, monkeypatch) -> None:
     sc = _short(tmp_path)
     out = tmp_path / "res"

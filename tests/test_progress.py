@@ -64,6 +64,7 @@ def test_bars_and_scaling(capsys: pytest.CaptureFixture[str]) -> None:
     assert "x" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_gallery_reports_each_figure(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     """gallery(progress=) after every figure, ending at (4, 4); figures stubbed (no runs)."""
     monkeypatch.setattr(figures, "fig7", lambda sc, p: (Path(p), hy.run(

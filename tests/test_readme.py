@@ -49,6 +49,7 @@ def test_scenarios_part_lists_every_shipped_scenario() -> None:
     assert set(names) == {f.stem for f in SHIPPED.glob("*.toml")}
 
 
+@pytest.mark.slow
 def test_table1_rows_are_a_fresh_sweep(tmp_path: Path) -> None:
     """Every row of Table I (design columns, the paper's, and the simulated boundaries)
     as the sweep computes it now (~1 s)."""
@@ -77,6 +78,7 @@ def _headline(name: str) -> str:
     return next(r[2] for r in regen.table_rows(BLOCKS["scenarios"]) if f"`{name}`" in r[0])
 
 
+@pytest.mark.slow
 def test_scenario_headlines_are_fresh() -> None:
     """paper_nominal's impact velocity and counts, and the Fig. 9 noise set's switch counts
     (the numbers Fig. 9 itself draws: figures.noise_set)."""

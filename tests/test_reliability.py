@@ -144,6 +144,7 @@ def test_penetration_limit_and_chatter_dwell() -> None:
     assert sol.termination == "zeno" and "chatter_dwell" in sol.message
 
 
+@pytest.mark.slow
 def test_cli_failed_run_exit_3_marked_failed(tmp_path: Path, capsys) -> None:
     doc = json.loads(json.dumps(NOMINAL))
     doc["controller"]["law"] = "threshold"

@@ -140,6 +140,7 @@ def test_trajectory_is_bit_reproducible(tmp_path: Path, nominal_path: Path) -> N
     assert (tmp_path / "a/trajectory.csv").read_bytes() == (tmp_path / "b/trajectory.csv").read_bytes()
 
 
+@pytest.mark.slow
 def test_console_script_entry_point(tmp_path: Path) -> None:
     r = subprocess.run([sys.executable, "-m", "hyforce_mj.cli", "design", "--ke", "10",
                         "--be", "0.3", "--fd", "5", "--json"], capture_output=True, text=True)

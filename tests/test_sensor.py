@@ -106,6 +106,7 @@ def test_stages_compose_in_the_documented_order() -> None:
     assert out == [0.0, 0.0, 0.0, 2.0, 2.0]
 
 
+@pytest.mark.slow
 def test_no_sensor_table_is_bit_identical_and_noise_still_works() -> None:
     sc = load(NOMINAL).with_values(noise={"sample_time": DT, "force_std": 0.5, "seed": 4})
     a = run(sc)

@@ -107,6 +107,7 @@ def test_no_import_cycles() -> None:
     assert cycle is None, " -> ".join(cycle or [])
 
 
+@pytest.mark.slow
 def test_cycle_finder_finds_cycles() -> None:
     """The check can fail: the two cycles this layout broke are found when put back."""
     graph = import_graph()

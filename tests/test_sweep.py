@@ -138,6 +138,7 @@ def test_sigkill_and_restart_gives_identical_table(reference, tmp_path):
     assert len(keys) == 9 == len(set(keys))
 
 
+@pytest.mark.slow
 def test_two_workers_equal_one(sc, reference, tmp_path):
     hy.sweep(sc, hy.SweepParams(ke=KE_SMALL), tmp_path, workers=2)
     assert (tmp_path / "table.csv").read_bytes() == (reference / "table.csv").read_bytes()
