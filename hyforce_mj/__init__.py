@@ -7,7 +7,7 @@ everywhere: N, mm, s (conversions to SI only in ``hyforce_mj.units``).
 The public API (``import hyforce_mj as hy``)::
 
     sc = hy.load("scenarios/paper_nominal.toml")          # a validated Scenario
-    sc = sc.with_values(controller={"fd": 8.0})           # re-validated, re-designed
+    sc = sc.replace(controller={"fd": 8.0})               # a typed variant (re-designed)
     res = hy.run(sc)                                      # or plant="arm", controller=...
     res.t, res.x1, res.fc, res.q                          # named arrays (s, mm, N, mode)
     res.summary.switches, res.summary.to_dict()           # typed; the dict is summary.json
@@ -16,8 +16,9 @@ The public API (``import hyforce_mj as hy``)::
     hy.montecarlo(sc, hy.MCParams(sigma=(0.5,), runs=4)).table        # (out= to journal)
     hy.basin(sc, hy.BasinParams(x1=(-40, 0, 50), x2=(0, 100, 50))).table  # no-bounce map
     hy.compare(sc), hy.calibrate("panda", 10, 0.3), hy.video(sc, "film.mp4")
-    hy.run(sc, max_rows=1e9), hy.Limits()                 # refused before it starts above
-                                                          # a limit: hy.LimitError (budget)
+    hy.run(sc, loop=hy.LoopOptions(limits=hy.Limits(max_rows=1e9), progress=print))
+                                                          # above a limit: refused before it
+                                                          # starts, hy.LimitError (budget)
     hy.run(sc, controller=obj)                            # your own: a hy.SampledController
     hy.load("law_spott").build_controller()               # law = "affine": hy.AffineController
 
@@ -27,19 +28,16 @@ run starts. Filming and arm runs on a machine without a display need ``MUJOCO_GL
 ``osmesa``) in the environment before mujoco is first imported; the ``hyforce`` command sets
 it, a script or notebook sets it itself. The functions ``run``, ``design``, ``compare``,
 ``sweep``, ``montecarlo``, ``basin`` and ``video`` share their names with the modules that implement
-them: import a module's other names with ``from hyforce_mj.sweep import Case``.
+them: import a module's other names with ``from hyforce_mj.studies.sweep import Case``.
 """
 
 from __future__ import annotations
 
 from typing import TYPE_CHECKING, Any
 
-from .affine import AffineController, AffineGuard, from_switched
-from .basin import BasinParams, BasinResult, basin
-from .budget import Estimate, LimitError, Limits
-from .compare import compare
-from .contact import SurfaceStep
-from .control import (
+from .core.affine import AffineController, AffineGuard, from_switched
+from .core.contact import SurfaceStep
+from .core.control import (
     Controller,
     Discontinuous,
     ForceLaw,
@@ -49,31 +47,35 @@ from .control import (
     SampledController,
     Threshold,
 )
-from .design import Design, DesignRequest, design
+from .core.design import Design, DesignRequest, design
+from .core.robust import RobustDesign, robust_design
 from .errors import DesignError, HyforceError, InputError, OutputError, RunError, ScenarioError
-from .montecarlo import MCParams, MonteCarloResult, montecarlo
-from .output import write_run
-from .robust import RobustDesign, robust_design
-from .run import RunResult, run
+from .io.table import Table
+from .loop.run import LoopOptions, RunResult, run
+from .loop.summary import ArmMetrics, Summary
 from .scenario import Scenario, from_dict, load
-from .sensing import SensorConfig
-from .summary import ArmMetrics, Summary
-from .sweep import SweepParams, SweepResult, sweep
-from .table import Table
-from .trajectory import COLUMNS, Metrics
+from .sim.budget import Estimate, LimitError, Limits
+from .sim.sensing import SensorConfig
+from .sim.trajectory import COLUMNS, Metrics
+from .studies.basin import BasinParams, BasinResult, basin
+from .studies.compare import CompareResult, compare
+from .studies.montecarlo import MCParams, MonteCarloResult, montecarlo
+from .studies.sweep import SweepParams, SweepResult, sweep
 from .version import __version__
-from .video import VideoOptions, VideoResult
-from .video import export as video
+from .viz.runfolder import write_run
+from .viz.video import VideoOptions, VideoResult
+from .viz.video import export as video
 
 if TYPE_CHECKING:
     from .arm.calibration import Calibration, calibrate
-    from .arm.config import ArmConfig
+    from .scenario.arm import ArmConfig
 
 __all__ = [
     "AffineController", "AffineGuard", "COLUMNS", "ArmConfig", "ArmMetrics", "BasinParams",
-    "BasinResult", "Calibration", "Controller", "Design", "DesignError", "DesignRequest",
+    "BasinResult", "Calibration", "CompareResult", "Controller", "Design", "DesignError",
+    "DesignRequest",
     "Discontinuous", "Estimate", "ForceLaw", "HybridHysteresis", "HyforceError", "InputError",
-    "LimitError", "Limits", "MCParams", "Measurement", "Metrics", "MonteCarloResult",
+    "LimitError", "Limits", "LoopOptions", "MCParams", "Measurement", "Metrics", "MonteCarloResult",
     "OutputError", "PositionPD", "RobustDesign", "RunError", "RunResult", "SampledController",
     "Scenario", "ScenarioError", "SensorConfig", "Summary", "SurfaceStep", "SweepParams",
     "SweepResult", "Table", "Threshold", "VideoOptions", "VideoResult", "__version__", "basin",
@@ -84,7 +86,7 @@ __all__ = [
 _LAZY = {  # name -> module: importing these imports mujoco and pinocchio
     "calibrate": "hyforce_mj.arm.calibration",
     "Calibration": "hyforce_mj.arm.calibration",
-    "ArmConfig": "hyforce_mj.arm.config",
+    "ArmConfig": "hyforce_mj.scenario.arm",
 }
 
 

@@ -57,19 +57,38 @@ def test_modify_and_run_a_path(nominal: hy.Scenario) -> None:
 
 def _json(obj: dict) -> dict:
     """As written to and read from a JSON file (tuples become lists)."""
-    from hyforce_mj.results import dumps
+    from hyforce_mj.io.results import dumps
 
     return json.loads(dumps(obj))
+
+
+#: keys added after the reference was recorded (issue 25: they follow "notes"), with their
+#: values: Hc on the nominal case switches once (position -> force), so its way back never
+#: fires; with sigma = 0.5 N it switches 3 times and the discontinuous law bounces (5
+#: switches): both guards fire
+COVERAGE = {"paper_nominal": ([], ["force -> position"]),
+            "fig9_sigma0p5": ([], []), "discontinuous_bounce": ([], [])}
+COVERAGE_KEYS = ("modes_never_entered", "guards_never_fired")
+
+
+def _without_coverage(d: dict) -> tuple[dict, tuple]:
+    """``d`` without the keys of COVERAGE_KEYS (checked to follow "notes"), and their values."""
+    keys = list(d)
+    i = keys.index("notes")
+    assert tuple(keys[i + 1:i + 3]) == COVERAGE_KEYS
+    return {k: v for k, v in d.items() if k not in COVERAGE_KEYS}, tuple(d[k] for k in COVERAGE_KEYS)
 
 
 @pytest.mark.slow
 def test_summary_serialises_to_main_summary_json(nominal: hy.Scenario, tmp_path: Path) -> None:
     """The typed summary's dict is summary.json: the same keys, in the same order, and for
-    the reduced runs the same values as main (62061f8) wrote."""
+    the reduced runs the same values as main (62061f8) wrote (the keys added since: COVERAGE)."""
     for name in ("paper_nominal", "fig9_sigma0p5", "discontinuous_bounce"):
         res = hy.run(ROOT / "scenarios" / f"{name}.toml")
         d = res.summary.to_dict()
         assert set(d.pop("versions")) >= {"hyforce_mj", "numpy", "mujoco"}
+        d, cov = _without_coverage(d)
+        assert cov == COVERAGE[name], name
         assert list(d) == list(REFERENCE[name])
         assert json.loads(json.dumps(d)) == REFERENCE[name], name
         written = hy.write_run(res, tmp_path / name)
@@ -83,6 +102,8 @@ def test_arm_summary_keys_and_metrics(nominal: hy.Scenario) -> None:
     assert res.plant == "arm" and res.arm is not None
     d = res.summary.to_dict()
     d.pop("versions")
+    d, cov = _without_coverage(d)
+    assert cov == ([], ["force -> position"])  # the nominal single switch, on the arm too
     assert list(d) == list(REFERENCE["arm_nominal"])
     assert res.arm.inner_loop in ("native", "python")
     assert len(res.arm.peak_torque_ratio) == 7  # Panda joints
@@ -152,7 +173,7 @@ def test_design_by_keywords() -> None:
 
 def test_in_memory_tables() -> None:
     sc = hy.load(NOMINAL).with_values(run={"duration": 2.0})
-    from hyforce_mj.montecarlo import MCTask, task_scenario
+    from hyforce_mj.studies.montecarlo import MCTask, task_scenario
 
     params = hy.MCParams(sigma=(0.5,), runs=2, laws=("hybrid",))
     mc = hy.montecarlo(sc, params, workers=1)
@@ -198,3 +219,25 @@ def test_arm_metrics_must_mirror_the_plant() -> None:
         hy.ArmMetrics.from_plant(d | {"sliding": {}})
     optional = {"mu", "max_friction_prediction_error_n"}
     assert hy.ArmMetrics.from_plant({k: v for k, v in d.items() if k not in optional}).mu is None
+
+
+def test_mu_on_the_reduced_model_is_noted(nominal: hy.Scenario, tmp_path: Path,
+                                          capsys: pytest.CaptureFixture[str]) -> None:
+    """environment.mu acts on the arm only: a reduced run says it ignored it (summary notes,
+    and hyforce run's stderr as for the arm's bilateral note), a run without friction has no
+    note."""
+    res = hy.run(nominal.with_values(environment={"mu": 0.5}, run={"duration": 1.0}))
+    assert res.summary.notes == ("environment.mu: 0.5 is ignored on the reduced model (it "
+                                 "has no tangential motion; plate friction acts on the arm "
+                                 "only)",)
+    assert hy.run(nominal.with_values(run={"duration": 1.0})).summary.notes == ()
+    from hyforce_mj.cli import main
+
+    sc = tmp_path / "mu.toml"
+    sc.write_text(NOMINAL.read_text().replace("duration = 10.0", "duration = 1.0")
+                  .replace("be = 0.3", "be = 0.3\nmu = 0.5"))
+    assert main(["run", str(sc), "--out", str(tmp_path / "o")]) == 0
+    err = [ln for ln in capsys.readouterr().err.splitlines() if "note:" in ln]
+    assert err == ["hyforce: note: " + res.summary.notes[0]]
+    assert json.loads((tmp_path / "o" / "summary.json").read_text())["notes"] == list(
+        res.summary.notes)

@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 
 from hyforce_mj.cli import main
-from hyforce_mj.compare import compare
 from hyforce_mj.scenario import load
+from hyforce_mj.studies.compare import compare
 
 ARM = Path(__file__).resolve().parents[1] / "scenarios/arm_nominal.toml"
 
@@ -81,7 +81,7 @@ def test_every_shipped_scenario_compares(name: str) -> None:
 
 def test_rows_are_aligned_by_instant() -> None:
     """A jump's two rows at one instant count once (the later, post-jump row)."""
-    from hyforce_mj.compare import _on_grid
+    from hyforce_mj.studies.compare import _on_grid
 
     k, rows = _on_grid(np.array([[0.0, 0, 1.0], [1e-3, 0, 2.0], [1e-3, 1, 2.0], [2e-3, 1, 3.0]]),
                        1e-3)
@@ -101,9 +101,41 @@ def test_bouncing_case_bounces_on_both() -> None:
     assert r["switch_time_diff_max"] <= 1e-3 + 1e-12
 
 
+#: the JSON object of ``hyforce compare --json`` (the dict compare returned before 0.x)
+COMPARE_KEYS = ["scenario", "ke", "fd", "sample_time", "samples", "max_dx", "max_dx_rel",
+                "force_err", "force_err_rel", "event_window", "switches", "bounces",
+                "contacts", "switch_times", "switch_time_diff_max", "impact_velocity",
+                "termination", "plant_mass", "arm", "sensor"]
+
+
+def test_compare_result_is_typed_and_keeps_the_dict() -> None:
+    """CompareResult of two identical sampled reduced runs (no arm): every difference 0, the
+    counts the run's own; ``to_dict`` is the old dict key for key, ``res[key]`` still works."""
+    import hyforce_mj as hy
+    from hyforce_mj.loop.run import run
+    from hyforce_mj.studies.compare import CompareResult, agreement
+
+    sc = load(ARM).with_values(plant={"kind": "reduced"}, run={"duration": 1.0})
+    a, b = (run(sc, plant="reduced", period=1e-3) for _ in range(2))
+    res = agreement(a, b)
+    assert isinstance(res, CompareResult) and hy.CompareResult is CompareResult
+    assert "CompareResult" in hy.__all__
+    assert list(res.to_dict()) == COMPARE_KEYS
+    assert (res.max_dx, res.force_err, res.samples) == (0.0, 0.0, 1001)
+    assert res.switches == {"reduced": a.metrics.switches, "arm": a.metrics.switches} \
+        and a.metrics.switches == 1
+    assert res.switch_time_diff_max == 0.0 and res.arm == {}
+    for k in COMPARE_KEYS:
+        assert res[k] == res.to_dict()[k] == getattr(res, k) and k in res
+    assert "nope" not in res
+    with pytest.raises(KeyError):
+        res["nope"]
+
+
 def test_compare_cli_json_keys(tmp_path: Path, capsys) -> None:
     assert main(["compare", str(ARM), "--duration", "1.5", "--json"]) == 0
     d = json.loads(capsys.readouterr().out)
+    assert list(d) == COMPARE_KEYS
     for k in ("max_dx_rel", "force_err_rel", "switches", "bounces", "switch_time_diff_max"):
         assert k in d
     assert set(d["switches"]) == {"reduced", "arm"} and set(d["bounces"]) == {"reduced", "arm"}
@@ -144,7 +176,7 @@ def test_calibrate_cli(capsys) -> None:
 
 def test_arm_timestep_too_large_for_stiffness_is_refused() -> None:
     from hyforce_mj.errors import InputError
-    from hyforce_mj.run import run
+    from hyforce_mj.loop.run import run
 
     sc = load(ARM).with_values(environment={"ke": 500.0}, controller={"gamma1": None},
                                arm={"timestep": 0.002, "control_period": 0.002},
@@ -154,3 +186,14 @@ def test_arm_timestep_too_large_for_stiffness_is_refused() -> None:
     assert e.value.field == "arm.timestep" and "use <=" in str(e.value)
     ok = float(str(e.value).rsplit("use <= ", 1)[1].split(" s")[0])
     assert 8e-4 < ok < 1e-3  # measured 8.85e-4 s = 0.3 / sqrt(5e5 N/m / 4.36 kg)
+
+
+def test_compare_says_the_noise_both_plants_had(capsys) -> None:
+    """arm_noisy: sigma = 0.5 N at the 1 ms control period on both plants, in the JSON and in
+    the printed report (issue 25.2)."""
+    r = compare(load(ARM.parent / "arm_noisy.toml").with_values(run={"duration": 0.5}))
+    s = r["sensor"]
+    assert (s["force_std"], s["sample_time"], s["stages"]) == (0.5, 1e-3, ["noise"])
+    assert s["text"] == "sensor: sigma 0.5 N, every 1 ms"
+    assert main(["compare", str(ARM.parent / "arm_noisy.toml"), "--duration", "0.5"]) == 0
+    assert "  sensor: sigma 0.5 N, every 1 ms\n" in capsys.readouterr().out

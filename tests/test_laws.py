@@ -1,7 +1,8 @@
-"""The law comparison (issue 13, item 4): hyforce_mj.laws and the ``hyforce laws`` verb."""
+"""The law comparison (issue 13, item 4): hyforce_mj.studies.laws and the ``hyforce laws`` verb."""
 
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 
@@ -9,9 +10,9 @@ import numpy as np
 import pytest
 
 import hyforce_mj as hy
-from hyforce_mj.laws import LawsParams, law_scenario, metrics, study
-from hyforce_mj.run import RunResult
-from hyforce_mj.trajectory import Solution, Trace
+from hyforce_mj.loop.run import RunResult
+from hyforce_mj.sim.trajectory import Solution, Trace
+from hyforce_mj.studies.laws import LawsParams, law_scenario, metrics, study
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -142,3 +143,92 @@ def test_cli_writes_the_table_and_refuses_bad_flags(tmp_path: Path,
     assert main(["laws", str(sc), "--noise", "0.5", "--out", str(out)]) == 2
     assert "--runs" in capsys.readouterr().err
     assert np.isfinite(float(csv[1].split(",")[5]))
+
+
+NOISY_SENSOR = {"lowpass_hz": 50.0, "delay": 2}  #: the newcomer's [sensor] (issue 25 item 2)
+
+
+def test_the_scenarios_noise_and_sensor_are_what_the_study_says(nominal: hy.Scenario,
+                                                                 tmp_path: Path) -> None:
+    """Without --noise the scenario's own sigma = 0.5 N, low-pass and delay act: laws.json,
+    laws.md and the figure's title say so (never "no noise"), the rows' sigma is the
+    scenario's, and the rms after is that of the scenario's own run (and not the
+    noise-free one's)."""
+    from hyforce_mj.studies.laws import title, write
+
+    sc = nominal.with_values(noise={"force_std": 0.5, "sample_time": 1e-3, "seed": 1},
+                             sensor=NOISY_SENSOR)
+    res = study(sc, LawsParams(laws=("hybrid", "threshold")))
+    clean = study(nominal, LawsParams(laws=("hybrid", "threshold")))
+    s = res.to_dict()["sensor"]
+    assert (s["force_std"], s["sample_time"], s["lowpass_hz"], s["delay"]) == \
+        (sc.noise.force_std, sc.noise.sample_time, sc.sensor.lowpass_hz, sc.sensor.delay)
+    assert s["stages"] == ["noise", "lowpass", "delay"]
+    line = "sensor: sigma 0.5 N, low-pass 50 Hz, delay 2 samples (2 ms), every 1 ms"
+    assert s["text"] == line and line in res.markdown and line in title(res)
+    assert "no noise" not in res.markdown and res.to_dict()["noise_source"] == "scenario"
+    assert [r["sigma"] for r in res.table] == [0.5, 0.5]
+    # the rms claimed is the rms of the scenario's own (noisy, filtered, delayed) run
+    own = metrics(hy.run(law_scenario(sc, "hybrid")), sc.fd)
+    row = next(iter(res.table))
+    assert row["rms_after"] == own["rms_after"] and row["switches"] == own["switches"]
+    quiet = next(iter(clean.table))
+    assert row["rms_after"] > 2 * quiet["rms_after"]  # 0.096 N against 0.042 N noise-free (3 s)
+    assert quiet["sigma"] == 0.0 and "no noise" in clean.markdown
+    assert clean.sensor["text"] == "sensor: exact (continuous, noise-free)"
+    files = write(res, tmp_path / "laws")
+    on_disk = json.loads(files[2].read_text())
+    assert on_disk["sensor"] == s and line in files[1].read_text()
+
+
+def test_noise_flag_keeps_the_sensor_stages_in_every_output(nominal: hy.Scenario) -> None:
+    """--noise 0.5 --runs 2 on a scenario with a low-pass and a delay: the stages acted
+    (fm of the first run is the low-passed, delayed noisy force) and are recorded."""
+    sc = nominal.with_values(run={"duration": 2.0}, noise={"sample_time": 1e-3},
+                             sensor=NOISY_SENSOR)
+    res = study(sc, LawsParams(laws=("hybrid",), sigma=0.5, runs=2, seed=3))
+    s = res.sensor
+    assert (s["force_std"], s["lowpass_hz"], s["delay"]) == (0.5, 50.0, 2)
+    assert res.to_dict()["noise_source"] == "params"
+    assert "force noise sigma = 0.5 N, 2 seeded runs per law (mean)" in res.markdown
+    assert "low-pass 50 Hz, delay 2 samples (2 ms)" in res.markdown
+    assert "low-pass 50 Hz" in json.dumps(res.to_dict())
+
+
+
+def test_lawset_names_refusals_and_notes(nominal: hy.Scenario, tmp_path: Path) -> None:
+    """The study laws: 'affine' is a scenario's own affine law (refused on a built-in one,
+    naming the field), two law files of one stem are refused, and a law file's note lists
+    exactly its unused keys that differ from the scenario (given, or the default)."""
+    from hyforce_mj.studies.lawset import check_laws, unused, with_law
+
+    with pytest.raises(hy.InputError) as e:
+        with_law(nominal.raw, "affine", field="montecarlo.laws")
+    assert e.value.field == "montecarlo.laws" and "'hybrid'" in e.value.message
+    with pytest.raises(hy.InputError) as e:
+        check_laws(("a/x.toml", "b/x.toml"), "sweep.laws")
+    assert e.value.field == "sweep.laws"
+    with pytest.raises(hy.InputError) as e:
+        check_laws(("hybrid", "pid"), "basin.laws")
+    assert e.value.field == "basin.laws" and "'pid'" in e.value.message
+    doc = {"controller": {"law": "hybrid", "design": "auto", "fd": 9.0},
+           "environment": {"ke": 20.0, "be": 0.3}, "noise": {"force_std": 0.0},
+           "run": {"output_dt": 0.001, "duration": 3.0}, "initial": {"q": 1, "x1": -1.0}}
+    assert unused(nominal, doc, "f.toml") == (
+        "law file f.toml: only its [controller] and initial.q are used; not used (the study "
+        "scenario's values apply): environment.ke = 20.0 (scenario: 10.0)")
+    doc["environment"]["ke"] = 10
+    assert unused(nominal, doc, "f.toml") is None
+
+
+def test_laws_on_an_affine_scenario(tmp_path: Path) -> None:
+    """``hyforce laws`` on an affine scenario: its own law and the shipped affine laws by
+    default; the three-mode law (approach, land, force) ends in the band without bouncing
+    or detecting early."""
+    sc = hy.load(ROOT / "tests" / "data" / "softland.toml")
+    res = study(sc, LawsParams())
+    rows = {r["law"]: r for r in res.table}
+    assert list(rows) == ["affine", "impedance", "guarded", "spott"]
+    own = rows["affine"]
+    assert own["switches"] == 2 and own["bounces"] == 0 and own["false_detections"] == 0
+    assert own["t_band"] is not None and own["impact_velocity"] == pytest.approx(5.0, rel=1e-3)

@@ -8,9 +8,10 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import RunError
-from ..output import prepare_run, write_run
-from ..run import PLANTS, run
+from ..io.output import prepare_run
+from ..loop.run import PLANTS, LoopOptions, run
 from ..scenario import load
+from ..viz.runfolder import write_run
 from .args import announce, force_option, limit_flags, limit_options, limits_of, scenario_arg, verb
 from .output import print_json
 from .progress import add_options, enabled, fraction_bar
@@ -44,8 +45,8 @@ def cmd(a: argparse.Namespace) -> int:
     if est.notable:
         announce(est)
     with fraction_bar(enabled(a), f"run {sc.name}") as progress:
-        res = run(sc, plant=a.plant, limits=lim, progress=progress)
-    for note in res.scenario.notes:
+        res = run(sc, plant=a.plant, loop=LoopOptions(limits=lim, progress=progress))
+    for note in res.summary.notes:  # the scenario's and the run's (summary.run_notes)
         print(f"hyforce: note: {note}", file=sys.stderr)
     summary = write_run(res, out, force=a.force)
     if a.json:
@@ -53,7 +54,7 @@ def cmd(a: argparse.Namespace) -> int:
     else:
         print_summary(summary, out)
     if res.failed:
-        raise RunError(f"run failed ({res.solution.termination}): {res.solution.message}")
+        raise RunError(res.solution.message, res.solution.termination)
     return 0
 
 

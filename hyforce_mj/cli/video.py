@@ -7,7 +7,8 @@ import signal
 import sys
 from typing import Any
 
-from ..video import PRESET_NAMES, VideoOptions
+from ..loop.run import PLANTS
+from ..viz.video import PRESET_NAMES, VideoOptions
 from .args import (
     announce,
     force_option,
@@ -25,7 +26,7 @@ NAME = "video"
 SUMMARY = "film a scenario (MP4, H.264, offscreen MuJoCo)"
 EXAMPLE = "hyforce video scenarios/arm_nominal.toml --out arm.mp4 --preset pretty"
 LIMITS = ("--max-frames", "--max-rows", "--max-steps")
-FLAGS = {"video.preset": "--preset", "video.width": "--width", "video.height": "--height",
+FLAGS = {"plant": "--plant", "video.preset": "--preset", "video.width": "--width", "video.height": "--height",
          "video.fps": "--fps", "video.duration": "--duration", "video.out": "--out"} | \
     limit_flags(*LIMITS)
 _D = VideoOptions()
@@ -36,6 +37,9 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     scenario_arg(p)
     p.add_argument("--out", required=True, help="output FILE.mp4 (written atomically)")
     force_option(p, "replace an --out FILE.mp4 that hyforce did not write")
+    p.add_argument("--plant", choices=PLANTS, default=None,
+                   help="override plant.kind (default: the scenario's; arm: a reduced "
+                        "scenario filmed on the arm, as run --plant arm runs it)")
     p.add_argument("--preset", default=_D.preset,
                    help=f"{' | '.join(PRESET_NAMES)}: fast has no shadows, reflections or skybox")
     p.add_argument("--width", type=integer("width"), default=_D.width, help="frame width [px]")
@@ -50,13 +54,15 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
 
 
 def cmd(a: argparse.Namespace) -> int:
-    from ..video import export
+    from ..viz.video import export
 
     opts = VideoOptions(a.preset, a.width, a.height, a.fps, a.duration)
     if signal.getsignal(signal.SIGTERM) is signal.SIG_DFL:  # killed: clean up the temporary file
         signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))
     r = export(a.scenario, a.out, opts, progress=enabled(a), limits=limits_of(a),
-               announce=announce, force=a.force)
+               announce=announce, plant=a.plant, force=a.force)
+    for note in r.notes:
+        print(f"hyforce: note: {note}", file=sys.stderr)
     print(f"{r.path}: {r.frames} frames {r.width}x{r.height} at {r.fps:g} fps ({r.duration:g} s, "
           f"{r.plant} plant); render {r.render_fps:.1f} frames/s, total {r.total_s:.1f} s")
     return 0
