@@ -179,7 +179,7 @@ def test_in_memory_tables() -> None:
     mc = hy.montecarlo(sc, params, workers=1)
     assert len(mc.table) == 1 and mc.table["runs"][0] == 2.0
     assert mc.table["law"][0] == "hybrid" and mc.table.to_dict()["sigma"] == [0.5]
-    runs = [hy.run(task_scenario(MCTask(sc.raw, "hybrid", 0, i, params))) for i in range(2)]
+    runs = [hy.run(task_scenario(MCTask(sc, "hybrid", 0, i, params))) for i in range(2)]
     assert mc.table["switches_mean"][0] == np.mean([r.summary.switches for r in runs])
     sw = hy.sweep(sc, hy.SweepParams(ke=(50.0,), laws=("hybrid",)), workers=1)
     assert sw.table["x0_hybrid"][0] == pytest.approx(-1.837, abs=1e-3)  # README's Table I
