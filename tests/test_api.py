@@ -97,6 +97,7 @@ def test_summary_serialises_to_main_summary_json(nominal: hy.Scenario, tmp_path:
         assert _json(hy.Summary.from_dict(on_disk).to_dict()) == on_disk == _json(written)
 
 
+@pytest.mark.slow
 def test_arm_summary_keys_and_metrics(nominal: hy.Scenario) -> None:
     res = hy.run(ARM)
     assert res.plant == "arm" and res.arm is not None
@@ -145,6 +146,7 @@ class Delegate:
         return int(self.inner.settle(q, y))  # type: ignore[attr-defined]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("sampled", [False, True])
 def test_controller_parameter_takes_any_object(nominal: hy.Scenario, sampled: bool) -> None:
     """run(controller=...) drives the loop with the given object (exact and sampled loops):
@@ -221,6 +223,7 @@ def test_arm_metrics_must_mirror_the_plant() -> None:
     assert hy.ArmMetrics.from_plant({k: v for k, v in d.items() if k not in optional}).mu is None
 
 
+@pytest.mark.slow
 def test_mu_on_the_reduced_model_is_noted(nominal: hy.Scenario, tmp_path: Path,
                                           capsys: pytest.CaptureFixture[str]) -> None:
     """environment.mu acts on the arm only: a reduced run says it ignored it (summary notes,

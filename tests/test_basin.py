@@ -371,6 +371,7 @@ def test_a_law_without_certificate_is_judged_by_the_band(sc, tmp_path):
     assert row["status"] == "failed" and row["final_fc"] == pytest.approx(5.36, abs=0.01)
 
 
+@pytest.mark.slow
 def test_cli_runs_affine_laws_and_notes_law_files(tmp_path, capsys):
     """The CLI on an affine scenario (initial.q a name, or 0), and --laws FILE.toml on a
     built-in one: exit 0; the law file's sections the map does not use are noted."""
@@ -399,6 +400,7 @@ def test_cli_runs_affine_laws_and_notes_law_files(tmp_path, capsys):
     assert not (tmp_path / "bad").exists()
 
 
+@pytest.mark.slow
 def test_arm_map_of_the_affine_encoding_equals_the_builtin(sc):
     """On the arm (2 starts, 2.5 s): the affine encoding of Hc maps as the built-in law,
     every column (early stop included), and agrees with its reduced map."""

@@ -254,6 +254,7 @@ def test_compare_and_calibrate_take_the_limit_flags(argv: list[str], line: str, 
         assert ex.value.field == "run.duration"
 
 
+@pytest.mark.slow
 def test_slide_checks_its_total_before_the_arm_runs(tmp_path: Path, capsys) -> None:
     """The default study: speeds 20, 50 x mu 0, 0.2, 0.5 slides and 3 static presses (9 arm
     runs of D at 0.25 ms) and the reduced twin: 10 runs, 9 * D/0.25 ms physics steps."""

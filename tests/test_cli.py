@@ -55,6 +55,7 @@ def test_debug_after_the_verb(tmp_path: Path, capsys: pytest.CaptureFixture[str]
     assert main(["run", str(NOMINAL), "--out", str(tmp_path / "o"), "--debug"]) == 0
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("debug", [[], ["--debug"]], ids=["plain", "debug"])
 def test_exit_code_does_not_depend_on_debug(tmp_path: Path, debug: list[str]) -> None:
     """A missing scenario file: exit 2 with or without --debug (which adds the traceback)."""
@@ -67,6 +68,7 @@ def test_exit_code_does_not_depend_on_debug(tmp_path: Path, debug: list[str]) ->
     assert main(["run", str(NOMINAL), "--out", str(tmp_path / "o"), *debug]) == 0
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("debug", [[], ["--debug"]], ids=["plain", "debug"])
 def test_closed_stdout_ends_quietly(tmp_path: Path, debug: list[str]) -> None:
     """``hyforce run ... --json | head`` with the reader gone before the JSON is written:

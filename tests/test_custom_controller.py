@@ -62,6 +62,7 @@ def test_example_runs_on_both_plants(tmp_path: Path) -> None:
         assert v[f"{plant}.filtered.law"] == "filtered_hybrid"
 
 
+@pytest.mark.slow
 def test_affine_run_folder_draws_the_law_from_summary_json(tmp_path: Path, monkeypatch) -> None:
     """phase.png of an affine run (write_run, and hyforce plot from the saved folder) is drawn
     from summary.json's resolved law: its mode names, the law rebuilt with the same guards,

@@ -336,6 +336,7 @@ def test_mode_colours_by_name() -> None:
     assert len(set(many)) == len(many)
 
 
+@pytest.mark.slow
 def test_run_stopped_before_the_surface_no_layout_warning_one_line(tmp_path: Path, capsys) -> None:
     """Issue 25 item 8: a chatter_dwell stop in free flight (sigma = 2 N fires the affine
     law's 0.5 N guard at once) drew the surface label far off the axes ("Tight layout not
@@ -358,6 +359,7 @@ def test_run_stopped_before_the_surface_no_layout_warning_one_line(tmp_path: Pat
         "0.005 s) at t = 0.15 s (step 150)\n")
 
 
+@pytest.mark.slow
 def test_runs_figure_of_affine_folders(tmp_path: Path, monkeypatch) -> None:
     """runs.png (figures.from_runs) draws an affine law as itself when every folder ran it,
     nothing of a design when the folders ran different affine laws."""

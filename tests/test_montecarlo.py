@@ -190,6 +190,7 @@ def test_the_sensor_stages_are_recorded(sc, tmp_path) -> None:
     assert rec["switches"] == own.metrics.switches and rec["final_fc"] == own.metrics.final_force
 
 
+@pytest.mark.slow
 def test_affine_encoding_of_hc_gives_the_builtin_rows(sc):
     """The paper's Hc as affine data, as a law file beside the built-in law and as the study
     scenario itself (its own law by default): the same rows, run by run the same switches

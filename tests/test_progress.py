@@ -103,6 +103,7 @@ class _Bar:
         pass
 
 
+@pytest.mark.slow
 def test_study_bar_advances_while_its_first_cases_run(monkeypatch: pytest.MonkeyPatch) -> None:
     """Two cases at once (one in a forked pool worker, one in this process), each ticking
     0.3 and then running 1.5 s: the bar shows 0.6 before either ends (a finished case

@@ -163,6 +163,7 @@ def test_no_folder_imports_a_folder_above_it() -> None:
     assert upward_imports(import_graph()) == []
 
 
+@pytest.mark.slow
 def test_the_upward_check_can_fail() -> None:
     graph = import_graph()
     graph["hyforce_mj.io.results"].add("hyforce_mj.viz.plots")  # results importing plotting

@@ -100,6 +100,7 @@ def test_a_bad_change_is_refused_as_the_document_refuses_it(name: str, changes: 
     assert typed.value.message == reference.value.message
 
 
+@pytest.mark.slow
 def test_one_design_per_run_and_per_compare(designs: dict[str, int]) -> None:
     """hy.run("arm_nominal"), hy.run("robust_box") and hy.compare("arm_nominal") (load
     included) each design once; a 20-run Monte Carlo of robust_box designs once."""

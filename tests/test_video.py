@@ -72,6 +72,7 @@ def test_mode_badge_colour(film: tuple[VideoResult, list[np.ndarray]]) -> None:
     assert np.abs(after - red).max() < 25, after
 
 
+@pytest.mark.slow
 def test_failed_render_leaves_nothing(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     out = tmp_path / "f.mp4"
     out.write_bytes(b"old")  # a previous film (not ours: force) survives a failed render untouched
@@ -224,6 +225,7 @@ def test_mode_colours_by_name_across_laws() -> None:
     assert guarded.mode_text(1) == "HOLD"
 
 
+@pytest.mark.slow
 def test_plant_option(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     """--plant arm films a reduced-kind scenario on the arm (the default [arm], unilateral
     contact, said in a note); plant="reduced" films an arm scenario in the 1-D view; a bad
