@@ -33,12 +33,14 @@ def test_bare_and_version_print_the_verbs(capsys: pytest.CaptureFixture[str]) ->
         assert f"  {v.NAME:<10}  {v.SUMMARY}" in lines
 
 
+@pytest.mark.slow
 def test_console_entry_points() -> None:
     for cmd in ([sys.executable, "-m", "hyforce_mj.cli", "--version"],):
         r = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
         assert r.returncode == 0 and r.stdout.startswith("hyforce "), r.stderr
 
 
+@pytest.mark.slow
 def test_debug_after_the_verb(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     bad = tmp_path / "bad.toml"
     bad.write_text("[environment]\nke = -1.0\n")
@@ -53,6 +55,7 @@ def test_debug_after_the_verb(tmp_path: Path, capsys: pytest.CaptureFixture[str]
     assert main(["run", str(NOMINAL), "--out", str(tmp_path / "o"), "--debug"]) == 0
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("debug", [[], ["--debug"]], ids=["plain", "debug"])
 def test_exit_code_does_not_depend_on_debug(tmp_path: Path, debug: list[str]) -> None:
     """A missing scenario file: exit 2 with or without --debug (which adds the traceback)."""
@@ -65,6 +68,7 @@ def test_exit_code_does_not_depend_on_debug(tmp_path: Path, debug: list[str]) ->
     assert main(["run", str(NOMINAL), "--out", str(tmp_path / "o"), *debug]) == 0
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("debug", [[], ["--debug"]], ids=["plain", "debug"])
 def test_closed_stdout_ends_quietly(tmp_path: Path, debug: list[str]) -> None:
     """``hyforce run ... --json | head`` with the reader gone before the JSON is written:

@@ -18,6 +18,7 @@ sys.path.insert(0, str(ROOT / "examples"))
 from custom_controller import controller_for  # noqa: E402
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("plant", ["reduced", "arm"])
 def test_unfiltered_python_law_is_the_built_in_law(plant: str) -> None:
     """tau = 0: the Python object decides as the built-in Hc at every sample (same noise,
@@ -44,6 +45,7 @@ def test_python_controller_on_a_noise_free_reduced_scenario_runs_sampled() -> No
     assert abs(res.summary.switch_times[0] - exact.switch_times[0]) <= 1e-3
 
 
+@pytest.mark.slow
 def test_example_runs_on_both_plants(tmp_path: Path) -> None:
     r = subprocess.run([sys.executable, str(ROOT / "examples" / "custom_controller.py")],
                        capture_output=True, text=True, timeout=600, cwd=tmp_path)
@@ -60,6 +62,7 @@ def test_example_runs_on_both_plants(tmp_path: Path) -> None:
         assert v[f"{plant}.filtered.law"] == "filtered_hybrid"
 
 
+@pytest.mark.slow
 def test_affine_run_folder_draws_the_law_from_summary_json(tmp_path: Path, monkeypatch) -> None:
     """phase.png of an affine run (write_run, and hyforce plot from the saved folder) is drawn
     from summary.json's resolved law: its mode names, the law rebuilt with the same guards,

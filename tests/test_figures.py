@@ -42,6 +42,7 @@ def test_fig8_one_line_per_stiffness(sc, tmp_path: Path) -> None:
         assert hy.run(figures.redesign(sc, ke)).summary.bounces == 0
 
 
+@pytest.mark.slow
 def test_fig7_fig9(sc, tmp_path: Path) -> None:
     p, res = figures.fig7(sc, tmp_path / "f7.png")
     assert _png_size(p) == (975, 715)
@@ -69,6 +70,7 @@ def test_sweep_plot(tmp_path: Path) -> None:
     assert e.value.field == "figures.sweep" and "x0_hybrid" in e.value.message
 
 
+@pytest.mark.slow
 def test_from_runs_and_cli(sc, tmp_path: Path) -> None:
     a, b = tmp_path / "a", tmp_path / "b"
     hy.write_run(hy.run(sc.with_values(run={"duration": 3.0})), a)
@@ -110,6 +112,7 @@ def test_boundaries_read_both_table_formats(tmp_path: Path) -> None:
     assert figures._reasons(t) == {("threshold", 1.0): "zeno"}  # marked on the plot, not dropped
 
 
+@pytest.mark.slow
 def test_fig9_noise_is_the_shipped_noise_set(sc, tmp_path: Path) -> None:
     """One source of truth: Fig. 9's noisy runs are the shipped fig9_sigma*.toml runs (same
     sigma, sample time, seed, hence the same switch counts the README quotes)."""
@@ -333,6 +336,7 @@ def test_mode_colours_by_name() -> None:
     assert len(set(many)) == len(many)
 
 
+@pytest.mark.slow
 def test_run_stopped_before_the_surface_no_layout_warning_one_line(tmp_path: Path, capsys) -> None:
     """Issue 25 item 8: a chatter_dwell stop in free flight (sigma = 2 N fires the affine
     law's 0.5 N guard at once) drew the surface label far off the axes ("Tight layout not
@@ -355,6 +359,7 @@ def test_run_stopped_before_the_surface_no_layout_warning_one_line(tmp_path: Pat
         "0.005 s) at t = 0.15 s (step 150)\n")
 
 
+@pytest.mark.slow
 def test_runs_figure_of_affine_folders(tmp_path: Path, monkeypatch) -> None:
     """runs.png (figures.from_runs) draws an affine law as itself when every folder ran it,
     nothing of a design when the folders ran different affine laws."""

@@ -35,6 +35,7 @@ def mc(sc, tmp_path_factory):
     return out, params, {r["law"]: r for r in res.rows}
 
 
+@pytest.mark.slow
 def test_hysteresis_switches_far_less_than_threshold(mc):
     out, _, rows = mc
     h, t = rows["hybrid"], rows["threshold"]
@@ -57,6 +58,7 @@ def test_hysteresis_switches_far_less_than_threshold(mc):
     assert "| hybrid | 0.5 | 8 | 0 |" in (out / "montecarlo.md").read_text()
 
 
+@pytest.mark.slow
 def test_seeds_reproduce_runs(sc, mc):
     out, params, _ = mc
     journal = [json.loads(x) for x in (out / "journal.jsonl").read_text().splitlines()[1:]]
@@ -112,6 +114,7 @@ def test_cli_reports_flags(capsys) -> None:
 
 
 # ----------------------------------------------------------------------------- surface box
+@pytest.mark.slow
 def test_surface_box_draws_the_truth_and_keeps_the_design(sc, tmp_path) -> None:
     """--ke 5:20 --be 0.2:0.4: each run's true (ke, be) is the documented uniform draw, the
     controller keeps the nominal design (belief ke = 10), and the force law's equilibrium
@@ -187,6 +190,7 @@ def test_the_sensor_stages_are_recorded(sc, tmp_path) -> None:
     assert rec["switches"] == own.metrics.switches and rec["final_fc"] == own.metrics.final_force
 
 
+@pytest.mark.slow
 def test_affine_encoding_of_hc_gives_the_builtin_rows(sc):
     """The paper's Hc as affine data, as a law file beside the built-in law and as the study
     scenario itself (its own law by default): the same rows, run by run the same switches

@@ -64,6 +64,7 @@ def test_bars_and_scaling(capsys: pytest.CaptureFixture[str]) -> None:
     assert "x" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_gallery_reports_each_figure(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     """gallery(progress=) after every figure, ending at (4, 4); figures stubbed (no runs)."""
     monkeypatch.setattr(figures, "fig7", lambda sc, p: (Path(p), hy.run(
@@ -102,6 +103,7 @@ class _Bar:
         pass
 
 
+@pytest.mark.slow
 def test_study_bar_advances_while_its_first_cases_run(monkeypatch: pytest.MonkeyPatch) -> None:
     """Two cases at once (one in a forked pool worker, one in this process), each ticking
     0.3 and then running 1.5 s: the bar shows 0.6 before either ends (a finished case

@@ -107,6 +107,7 @@ def test_no_import_cycles() -> None:
     assert cycle is None, " -> ".join(cycle or [])
 
 
+@pytest.mark.slow
 def test_cycle_finder_finds_cycles() -> None:
     """The check can fail: the two cycles this layout broke are found when put back."""
     graph = import_graph()
@@ -162,6 +163,7 @@ def test_no_folder_imports_a_folder_above_it() -> None:
     assert upward_imports(import_graph()) == []
 
 
+@pytest.mark.slow
 def test_the_upward_check_can_fail() -> None:
     graph = import_graph()
     graph["hyforce_mj.io.results"].add("hyforce_mj.viz.plots")  # results importing plotting
