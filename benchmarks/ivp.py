@@ -1,11 +1,11 @@
 """Reference for figure 2: the reduced closed loop H_cl integrated by ``scipy.integrate.solve_ivp``
-with terminal events, on exactly the same cells, flows and guards as ``hybrid.simulate_exact``.
+with terminal events, on exactly the same cells, flows and guards as ``events.simulate_exact``.
 
-Each (mode q, contact cell) is the affine flow ``x1'' = -a0 x1 - a1 x2 + b0`` (``hybrid._flow``);
-its exits are the cell boundaries (``hybrid._cell_guards``) and the controller's guards
-(``hybrid._linear``), all of the form ``g = c1 x1 + c2 x2 + d`` crossing to ``g >= 0``: here
+Each (mode q, contact cell) is the affine flow ``x1'' = -a0 x1 - a1 x2 + b0`` (``cells._flow``);
+its exits are the cell boundaries (``cells._cell_guards``) and the controller's guards
+(``cells._linear``), all of the form ``g = c1 x1 + c2 x2 + d`` crossing to ``g >= 0``: here
 they are solve_ivp events (direction +1, terminal). Jumps at one instant use the same
-tie-break (``hybrid._fires``). Only the integrator differs.
+tie-break (``events._fires``). Only the integrator differs.
 """
 
 from __future__ import annotations
@@ -17,8 +17,9 @@ from scipy.integrate import solve_ivp
 
 from hyforce_mj.core.contact import KelvinVoigt
 from hyforce_mj.core.control import SwitchedController
+from hyforce_mj.reduced.cells import CONTACT, FREE, _cell_guards, _cell_of, _flow, _linear
+from hyforce_mj.reduced.events import _fires
 from hyforce_mj.reduced.flows import Flow, LinearGuard
-from hyforce_mj.reduced.hybrid import CONTACT, FREE, _cell_guards, _cell_of, _fires, _flow, _linear
 
 
 @dataclass

@@ -149,7 +149,7 @@ def child(plant: str, duration: float, no_trace: bool, old_decimation: bool) -> 
     tmp = Path(tempfile.mkdtemp(prefix="hyforce-mem-"))
     sc = load(_scenario(plant, duration, tmp))
     if no_trace:
-        from hyforce_mj.reduced import hybrid
+        from hyforce_mj.reduced import events
         from hyforce_mj.sim.trajectory import Trace
 
         class NoRows(Trace):
@@ -162,7 +162,7 @@ def child(plant: str, duration: float, no_trace: bool, old_decimation: bool) -> 
                     self.last = tuple(block[-1])
 
         run_mod.Trace = NoRows  # type: ignore[misc]
-        hybrid.Trace = NoRows  # type: ignore[misc]
+        events.Trace = NoRows  # type: ignore[misc]
     make_plant = run_mod.make_plant
 
     def marked_make_plant(*a: Any, **k: Any) -> Any:

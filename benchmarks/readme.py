@@ -448,7 +448,8 @@ def part_slide(ctx: Context) -> str:
     """``hyforce slide scenarios/arm_slide_v20_mu0p5.toml --speeds 20,50 --mu 0.2,0.5
     --default-rows``; docs/img/slide_<figure>.png."""
     from hyforce_mj.scenario import SHIPPED, load
-    from hyforce_mj.studies.slide import study, write
+    from hyforce_mj.studies.slide import study
+    from hyforce_mj.studies.slide_report import write
 
     name, speeds, mus = SLIDE
 

@@ -14,7 +14,7 @@ child processes). See benchmarks/README.md for the definitions and the results t
    + ``mj_step1`` + exactly the Pinocchio calls the loop makes, once per physics step.
 2. ``reduced_speedup``: ``scipy.integrate.solve_ivp`` (DOP853, terminal events; the loosest
    rtol in 1e-6..1e-13 whose switch times and final state are within 1e-8 of the exact
-   solution) over ``hybrid.simulate_exact``; the smaller of the nominal and ke = 500 cases.
+   solution) over ``events.simulate_exact``; the smaller of the nominal and ke = 500 cases.
 3. ``sweep_scaling``: Table I sweep (``sweep.sweep``, reduced plant) with 1 worker over 2;
    ``machine_scaling``: the same ratio for two pure-Python CPU loops (each as long as half the
    1-worker sweep) run one after the other vs in 2 processes at once: what the machine gives;
@@ -260,7 +260,7 @@ def _reduced_case(ke: float | None) -> Any:
 
 def bench_reduced(reps: int) -> dict[str, Any]:
     from benchmarks.ivp import simulate_ivp
-    from hyforce_mj.reduced.hybrid import simulate_exact
+    from hyforce_mj.reduced.events import simulate_exact
 
     out: dict[str, Any] = {}
     worst: list[float] = []

@@ -1,5 +1,5 @@
 """An independent reference for the reduced hybrid loop: scipy's solve_ivp (DOP853) with
-event location, written from the paper's equations, not from hyforce_mj.reduced.hybrid."""
+event location, written from the paper's equations, not from hyforce_mj.reduced (events, cells)."""
 
 from __future__ import annotations
 

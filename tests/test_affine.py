@@ -22,7 +22,7 @@ from scipy.integrate import solve_ivp
 
 import hyforce_mj as hy
 from hyforce_mj.core.affine import AffineController, from_switched
-from hyforce_mj.reduced.hybrid import simulate_exact
+from hyforce_mj.reduced.events import simulate_exact
 
 ROOT = Path(__file__).resolve().parents[1]
 

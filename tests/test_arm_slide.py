@@ -376,7 +376,8 @@ def test_run_folder_summary_has_the_sliding_block(tmp_path: Path) -> None:
 def test_study_writes_tables_and_figures(tmp_path: Path) -> None:
     from PIL import Image
 
-    from hyforce_mj.studies.slide import ROW_KEYS, study, write
+    from hyforce_mj.studies.slide import ROW_KEYS, study
+    from hyforce_mj.studies.slide_report import write
 
     st = study(_sc(task={"length": 15.0, "settle": 0.5, "speed": 30.0}), speeds=(30.0,),
                mus=(0.5,))

@@ -55,7 +55,7 @@ def test_matches_the_reference(name: str) -> None:
 def test_digest_is_of_the_little_endian_bytes() -> None:
     """The digest is platform independent: it hashes the rows as '<f8'."""
     got = ref.record(CASES["odd_dt"])
-    from hyforce_mj.reduced.hybrid import simulate_exact
+    from hyforce_mj.reduced.events import simulate_exact
 
     data = simulate_exact(*CASES["odd_dt"]).data.astype("<f8")
     assert str(got["data_sha256"]) == hashlib.sha256(data.tobytes()).hexdigest()

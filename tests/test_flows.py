@@ -111,7 +111,7 @@ def test_grid_rows_in_contact_equal_the_closed_form() -> None:
     the closed form sample by sample: x1, x2, the force ke*x1 + be*x2 and u."""
     from hyforce_mj.core.contact import KelvinVoigt
     from hyforce_mj.core.control import ForceLaw, HybridHysteresis, PositionPD
-    from hyforce_mj.reduced.hybrid import simulate_exact
+    from hyforce_mj.reduced.events import simulate_exact
 
     ke, be, kf, fd = 10.0, 0.3, 40.0, 5.0
     c = HybridHysteresis(PositionPD(2.0, 0.5, 1.6), ForceLaw(kf, fd), gamma1=0.6, gamma2=2.0)

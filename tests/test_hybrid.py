@@ -10,7 +10,8 @@ from scipy.linalg import expm
 from hyforce_mj.core.contact import KelvinVoigt
 from hyforce_mj.core.control import Discontinuous, ForceLaw, HybridHysteresis, PositionPD, Threshold
 from hyforce_mj.core.design import DesignRequest, design
-from hyforce_mj.reduced.hybrid import ReducedPlant, simulate_exact
+from hyforce_mj.reduced.events import simulate_exact
+from hyforce_mj.reduced.plant import ReducedPlant
 
 
 def _controller(p: Params):

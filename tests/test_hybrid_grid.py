@@ -9,7 +9,7 @@ from scipy.linalg import expm
 
 from hyforce_mj.core.contact import KelvinVoigt
 from hyforce_mj.core.control import ForceLaw, HybridHysteresis, PositionPD
-from hyforce_mj.reduced.hybrid import simulate_exact
+from hyforce_mj.reduced.events import simulate_exact
 
 
 @pytest.mark.parametrize(("kp", "kd", "duration", "dt"), [

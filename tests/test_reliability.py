@@ -30,7 +30,7 @@ from hyforce_mj.core.control import (
 )
 from hyforce_mj.errors import InputError
 from hyforce_mj.loop.run import run_sampled
-from hyforce_mj.reduced.hybrid import ReducedPlant
+from hyforce_mj.reduced.plant import ReducedPlant
 from hyforce_mj.scenario import from_dict, load
 from hyforce_mj.sim.sensing import NoiseConfig, Sensor
 from hyforce_mj.sim.trajectory import Trace

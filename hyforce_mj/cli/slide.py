@@ -41,7 +41,8 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
 def cmd(a: argparse.Namespace) -> int:
     from ..io.results import dumps
     from ..scenario import load
-    from ..studies.slide import FILES, study, write
+    from ..studies.slide import study
+    from ..studies.slide_report import FILES, write
 
     check_out(a.out, folder=True, force=a.force,
               names=FILES + (("default_rows.png",) if a.default_rows else ()))

@@ -10,7 +10,7 @@ and each guard jumps from its mode to another one when::
 
 the guards of a mode tried in file order (the first that holds wins). In a contact cell
 ``fc = ke*x1 + be*x2`` (0 in free flight), so every mode flows in closed form and every guard
-is linear in the state there: the exact simulator (``hybrid.simulate_exact``) locates them as
+is linear in the state there: the exact simulator (``events.simulate_exact``) locates them as
 it locates the built-in laws' thresholds, through the same code (``Guard.coefficients``).
 On the sampled loop (noise, the arm) ``settle`` applies the jumps at each sampling instant.
 
@@ -88,7 +88,7 @@ class AffineGuard:
 
     @property
     def coefficients(self) -> tuple[float, float, float, float]:
-        """``(w1, w2, w3, w0)``: the form ``hybrid._linear`` locates."""
+        """``(w1, w2, w3, w0)``: the form ``cells._linear`` locates."""
         return (self.w1, self.w2, self.w3, self.w0)
 
     @property

@@ -55,7 +55,7 @@ class Guard:
     @property
     def coefficients(self) -> tuple[float, float, float, float]:
         """The guard as ``w1*x1 + w2*x2 + w3*fc + w0 >= 0`` (``(w1, w2, w3, w0)``): the form
-        the exact simulator locates (``hybrid._linear``), shared with ``affine.AffineGuard``."""
+        the exact simulator locates (``cells._linear``), shared with ``affine.AffineGuard``."""
         s = float(self.sense)
         if self.signal == "x1":
             return (s, 0.0, 0.0, -s * self.threshold)
@@ -121,7 +121,7 @@ class Controller(Protocol):
     object with these methods; the built-in laws below implement them).
 
     ``output`` and ``settle`` drive the sampled loop (``run.run_sampled``, either plant);
-    ``law`` and ``guards`` let the exact simulator (``hybrid.simulate_exact``) flow the
+    ``law`` and ``guards`` let the exact simulator (``events.simulate_exact``) flow the
     closed loop in closed form and locate its jumps, so they must describe the same law."""
 
     def law(self, q: int) -> Affine:

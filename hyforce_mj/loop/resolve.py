@@ -10,7 +10,7 @@ from typing import Any
 
 from ..core.contact import KelvinVoigt
 from ..errors import InputError
-from ..reduced.hybrid import ReducedPlant
+from ..reduced.plant import ReducedPlant
 from ..scenario import Scenario
 from ..sim.plant import StepPlant
 from ..sim.sensing import Sensor

@@ -1,7 +1,7 @@
 """Running a scenario: ``run`` (the public entry) and its result, ``RunResult``.
 
 * reduced plant, continuous noise-free measurement (``noise.sample_time = 0``):
-  the exact hybrid simulation ``reduced.hybrid.simulate_exact``;
+  the exact hybrid simulation ``reduced.events.simulate_exact``;
 * otherwise the sampled loop (:mod:`hyforce_mj.loop.sampled`): at each ``t_k`` measure,
   settle the logic state with the controller's own ``jump``, hold ``u`` for one period.
   The reduced plant and the MuJoCo arm go through the same loop and the same controller.
@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from ..core.control import Controller, SampledController
-from ..reduced.hybrid import simulate_exact
+from ..reduced.events import simulate_exact
 from ..scenario import Scenario, as_scenario
 from ..sim.budget import Estimate, Limits, estimate_run
 from ..sim.budget import limits as make_limits

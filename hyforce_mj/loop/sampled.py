@@ -86,7 +86,7 @@ def run_sampled(
                 break
             signal, value = _fired(controller, q, y)
             if chatter_dwell > 0 and jumps and 0 < s.t - jumps[-1].t < chatter_dwell:
-                # (jumps at one instant, an affine law's chain, are not chatter: as hybrid.py)
+                # (jumps at one instant, an affine law's chain, are not chatter: as reduced/events.py)
                 termination = "zeno"
                 message = (f"mode chatters: jumps {s.t - jumps[-1].t:.3g} s apart "
                            f"(< chatter_dwell = {chatter_dwell:g} s) at t = {s.t:.6g} s (step {k})")
@@ -126,7 +126,7 @@ def run_sampled(
     return Solution(trace, jumps, contacts, termination, message)
 
 
-_ZENO_JUMPS = 16  # jumps at one sampling instant before the run stops as "zeno" (as hybrid.py)
+_ZENO_JUMPS = 16  # jumps at one sampling instant before the run stops as "zeno" (as reduced/events.py)
 
 
 def sampled_update(controller: Any) -> Callable[[float, int, Measurement], tuple[int, float]] | None:

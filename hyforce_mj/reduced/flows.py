@@ -464,7 +464,7 @@ def guard_crossing(flow: Flow, x1: float, x2: float, g: LinearGuard,
     """First ``t`` in ``[0, horizon]`` where ``g`` reaches ``>= 0`` from below (None if none).
 
     ``t = 0`` if ``g`` starts at or above 0 and enters (``g' > 0``, the jump-set tie-break
-    of ``hybrid._fires``); a ``g`` that starts at or above 0 and leaves does not fire until
+    of ``events._fires``); a ``g`` that starts at or above 0 and leaves does not fire until
     it has been below 0; one just below 0 fires where it reaches 0. The time is one where
     the computed ``g`` is ``>= 0``, within a few ulps of the root. The flow must be finite
     on ``[0, horizon]``.

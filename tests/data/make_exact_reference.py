@@ -22,7 +22,7 @@ import numpy as np
 from hyforce_mj.core.contact import KelvinVoigt
 from hyforce_mj.core.control import Discontinuous, ForceLaw, HybridHysteresis, PositionPD, Threshold
 from hyforce_mj.core.design import DesignRequest, design
-from hyforce_mj.reduced.hybrid import simulate_exact
+from hyforce_mj.reduced.events import simulate_exact
 
 OUT = Path(__file__).with_name("exact_reference.npz")
 
