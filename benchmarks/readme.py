@@ -130,7 +130,8 @@ def _plural(n: int, word: str) -> str:
 def part_table1(ctx: Context) -> str:
     """Table I: ``hyforce sweep scenarios/paper_nominal.toml --ke 1,...,500``."""
     from hyforce_mj.scenario import SHIPPED, load
-    from hyforce_mj.studies.sweep import SweepParams, sweep
+    from hyforce_mj.studies.sweep import sweep
+    from hyforce_mj.studies.sweep_case import SweepParams
 
     res = sweep(load(SHIPPED / "paper_nominal.toml"), SweepParams(ke=TABLE1_KE),
                 ctx.out / "table1", ctx.workers, None, ctx.progress)
@@ -154,7 +155,8 @@ def part_table1_arm(ctx: Context) -> str:
     """Table I on the arm (``hyforce sweep scenarios/arm_nominal.toml --ke 5,10,25,50 --tol
     0.01``) beside the reduced model with the same unilateral contact and tolerance."""
     from hyforce_mj.scenario import SHIPPED, load
-    from hyforce_mj.studies.sweep import SweepParams, sweep
+    from hyforce_mj.studies.sweep import sweep
+    from hyforce_mj.studies.sweep_case import SweepParams
 
     sc = load(SHIPPED / "arm_nominal.toml")
     t0 = time.perf_counter()

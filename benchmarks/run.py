@@ -312,7 +312,8 @@ def bench_reduced(reps: int) -> dict[str, Any]:
 def bench_sweep(reps: int, quick: bool) -> dict[str, Any]:
     try:
         sw = importlib.import_module("hyforce_mj.studies.sweep")
-        sweep, params_cls = sw.sweep, sw.SweepParams
+        swc = importlib.import_module("hyforce_mj.studies.sweep_case")
+        sweep, params_cls = sw.sweep, swc.SweepParams
         kes = tuple(float(k) for k in sorted(sw.PAPER))
     except (ImportError, AttributeError) as e:
         return {"available": False, "reason": f"hyforce_mj.studies.sweep not available ({e})"}
@@ -324,7 +325,7 @@ def bench_sweep(reps: int, quick: bool) -> dict[str, Any]:
     params = params_cls(ke=kes)
     t1, t2, hw, split = [], [], [], []
     spins = _spin_iterations(0.5 * _sweep_seconds(sweep, sc, params))
-    cases = [sw.Case(sc.raw, ke, law, params) for ke in sorted(kes) for law in params.laws]
+    cases = [swc.Case(sc.raw, ke, law, params) for ke in sorted(kes) for law in params.laws]
     halves = [cases[0::2], cases[1::2]]
     from multiprocessing import get_context
 
@@ -359,7 +360,7 @@ def _sweep_seconds(sweep: Callable[..., Any], sc: Any, params: Any, workers: int
 
 def _cases(cases: list[Any]) -> int:
     """The sweep's cases computed here, without journal, pool or pickling."""
-    from hyforce_mj.studies.sweep import boundary
+    from hyforce_mj.studies.sweep_case import boundary
 
     for c in cases:
         boundary(c)
@@ -485,7 +486,8 @@ def bench_basin(reps: int, size: int) -> dict[str, Any]:
 
 def bench_arm_sweep(reps: int, kes: tuple[float, ...]) -> dict[str, Any]:
     from hyforce_mj.scenario import load
-    from hyforce_mj.studies.sweep import SweepParams, sweep
+    from hyforce_mj.studies.sweep import sweep
+    from hyforce_mj.studies.sweep_case import SweepParams
 
     sc = load(ARM)
     params = SweepParams(ke=kes, tol=0.01)

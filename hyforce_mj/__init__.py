@@ -28,7 +28,7 @@ run starts. Filming and arm runs on a machine without a display need ``MUJOCO_GL
 ``osmesa``) in the environment before mujoco is first imported; the ``hyforce`` command sets
 it, a script or notebook sets it itself. The functions ``run``, ``design``, ``compare``,
 ``sweep``, ``montecarlo``, ``basin`` and ``video`` share their names with the modules that implement
-them: import a module's other names with ``from hyforce_mj.studies.sweep import Case``.
+them: import a module's other names with ``from hyforce_mj.studies.sweep_case import Case``.
 """
 
 from __future__ import annotations
@@ -60,7 +60,8 @@ from .sim.trajectory import COLUMNS, Metrics
 from .studies.basin import BasinParams, BasinResult, basin
 from .studies.compare import CompareResult, compare
 from .studies.montecarlo import MCParams, MonteCarloResult, montecarlo
-from .studies.sweep import SweepParams, SweepResult, sweep
+from .studies.sweep import SweepResult, sweep
+from .studies.sweep_case import SweepParams
 from .version import __version__
 from .viz.runfolder import write_run
 from .viz.video import VideoOptions, VideoResult

@@ -204,7 +204,7 @@ def test_sweep_certifies_on_the_true_surface() -> None:
     (35.95, 40.30)) the true equilibrium is, and a start 1 mm out is clean at D."""
     from dataclasses import replace
 
-    from hyforce_mj.studies.sweep import case_scenario, certified, classify
+    from hyforce_mj.studies.sweep_case import case_scenario, certified, classify
 
     raw = load(SCEN / "mismatch_ke25.toml").raw
     for ke, inside in ((20.0, False), (10.0, True), (10.5, True)):

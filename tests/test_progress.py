@@ -127,9 +127,9 @@ def test_sweep_ticks_its_simulated_time(monkeypatch: pytest.MonkeyPatch) -> None
     run of paper_nominal at ke = 10 is certified at D, so the ticks sum to runs / 46."""
     import importlib
 
-    from hyforce_mj.studies.sweep import Case, boundary
+    from hyforce_mj.studies.sweep_case import Case, boundary
 
-    sweep_mod = importlib.import_module("hyforce_mj.studies.sweep")  # hy.sweep is the function
+    sweep_mod = importlib.import_module("hyforce_mj.studies.sweep_case")  # hy.sweep is the function
 
     got: list[float] = []
     monkeypatch.setattr(sweep_mod, "tick", got.append)

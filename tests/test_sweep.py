@@ -20,7 +20,8 @@ import pytest
 
 import hyforce_mj as hy
 from hyforce_mj.cli import build_parser, main
-from hyforce_mj.studies.sweep import LAWS3, PAPER, X0_STATUS, case_scenario
+from hyforce_mj.studies.sweep import PAPER, X0_STATUS
+from hyforce_mj.studies.sweep_case import LAWS3, case_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 NOMINAL = ROOT / "scenarios" / "paper_nominal.toml"

@@ -37,7 +37,7 @@ FLAGS = {"sweep.ke": "--ke", "sweep.laws": "--laws", "sweep.tol": "--tol",
 
 
 def add_parser(sub: Any) -> argparse.ArgumentParser:
-    from ..studies.sweep import SweepParams
+    from ..studies.sweep_case import SweepParams
 
     p = verb(sub, NAME, SUMMARY, EXAMPLE)
     study_options(p)
@@ -68,7 +68,8 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
 
 def cmd(a: argparse.Namespace) -> int:
     from ..scenario import load
-    from ..studies.sweep import LAWS3, SweepParams, sweep
+    from ..studies.sweep import sweep
+    from ..studies.sweep_case import LAWS3, SweepParams
 
     if a.noise is not None:  # ``hyforce sweep SCENARIO --noise ...`` = ``hyforce montecarlo``
         return mc.study(a, a.noise, a.laws or mc.LAWS_DEFAULT)
