@@ -341,7 +341,8 @@ def part_laws_arm(ctx: Context) -> str:
 def _basin(ctx: Context, folder: str, grid: tuple[Any, Any], plant: str | None) -> Any:
     """``hyforce basin scenarios/paper_nominal.toml --x1 .. --x2 .. [--plant arm] --out``."""
     from hyforce_mj.scenario import SHIPPED, load
-    from hyforce_mj.studies.basin import BasinParams, basin
+    from hyforce_mj.studies.basin import basin
+    from hyforce_mj.studies.basin_start import BasinParams
 
     params = BasinParams(x1=grid[0], x2=grid[1], plant=plant)
     return basin(load(SHIPPED / "paper_nominal.toml"), params, ctx.out / folder, ctx.workers,

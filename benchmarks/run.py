@@ -442,7 +442,8 @@ CEILING_S = 5.0  #: longest of each of the two CPU loops of the machine's ceilin
 def _warm_basin() -> None:
     """A Dask worker's imports and a first 2 x 2 map (before the timed runs)."""
     from hyforce_mj.scenario import load
-    from hyforce_mj.studies.basin import BasinParams, basin
+    from hyforce_mj.studies.basin import basin
+    from hyforce_mj.studies.basin_start import BasinParams
 
     basin(load(REDUCED), BasinParams(x1=(-40.0, 0.0, 2), x2=(0.0, 100.0, 2)), workers=1,
           figures=False)
@@ -466,8 +467,9 @@ def _dask_available() -> bool:
 
 def bench_basin(reps: int, size: int) -> dict[str, Any]:
     from hyforce_mj.scenario import load
-    from hyforce_mj.studies.basin import BLOCK as BASIN_BLOCK
-    from hyforce_mj.studies.basin import BasinParams, basin
+    from hyforce_mj.studies.basin import basin
+    from hyforce_mj.studies.basin_start import BLOCK as BASIN_BLOCK
+    from hyforce_mj.studies.basin_start import BasinParams
 
     sc = load(REDUCED)
     params = BasinParams(x1=(-40.0, 0.0, size), x2=(0.0, 100.0, size))

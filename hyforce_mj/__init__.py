@@ -57,7 +57,8 @@ from .scenario import Scenario, from_dict, load
 from .sim.budget import Estimate, LimitError, Limits
 from .sim.sensing import SensorConfig
 from .sim.trajectory import COLUMNS, Metrics
-from .studies.basin import BasinParams, BasinResult, basin
+from .studies.basin import BasinResult, basin
+from .studies.basin_start import BasinParams
 from .studies.compare import CompareResult, compare
 from .studies.montecarlo import MCParams, MonteCarloResult, montecarlo
 from .studies.sweep import SweepResult, sweep

@@ -15,7 +15,7 @@ import pytest
 import hyforce_mj as hy
 from hyforce_mj.cli import main
 from hyforce_mj.sim.trajectory import BOUNCE_DEFINITION, Metrics
-from hyforce_mj.studies.basin import CSV_COLUMNS, STATUS, centres, classify
+from hyforce_mj.studies.basin_start import CSV_COLUMNS, STATUS, centres, classify
 from hyforce_mj.studies.lawset import certificate_of
 
 ROOT = Path(__file__).resolve().parents[1]

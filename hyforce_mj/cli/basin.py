@@ -80,7 +80,8 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
 
 def cmd(a: argparse.Namespace) -> int:
     from ..scenario import load
-    from ..studies.basin import BasinParams, basin
+    from ..studies.basin import basin
+    from ..studies.basin_start import BasinParams
 
     sc = load(a.scenario)
     params = BasinParams(x1=a.x1, x2=a.x2, laws=a.laws, plant=a.plant, duration=a.duration,

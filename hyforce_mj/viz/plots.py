@@ -468,7 +468,7 @@ def time_series(data: np.ndarray, des: dict[str, Any] | None, path: str | Path,
     return Path(path)
 
 
-#: status -> colour of the basin maps (hyforce_mj.studies.basin.STATUS)
+#: status -> colour of the basin maps (hyforce_mj.studies.basin_start.STATUS)
 STATUS_COLOURS = {"clean": "#4daf4a", "bounce": "#e41a1c", "zeno": "#984ea3",
                   "false_detection": "#ff7f00", "failed": "0.35"}
 
