@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 from scipy.linalg import expm
 
-from hyforce_mj.reduced.flows import Flow, LinearGuard, first_crossing
+from hyforce_mj.reduced.crossing import first_crossing
+from hyforce_mj.reduced.flows import Flow, LinearGuard
 
 CASES = [
     (2.0, 0.5, 3.2),        # under-damped free position loop

@@ -10,7 +10,8 @@ import pytest
 from scipy.linalg import expm
 from scipy.optimize import brentq
 
-from hyforce_mj.reduced.flows import Flow, LinearGuard, critical_times, first_crossing, guard_crossing
+from hyforce_mj.reduced.crossing import critical_times, first_crossing, guard_crossing
+from hyforce_mj.reduced.flows import Flow, LinearGuard
 
 
 def _g_ref(a0: float, a1: float, b0: float, g: LinearGuard, x1: float, x2: float):

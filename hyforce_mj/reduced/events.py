@@ -2,7 +2,7 @@
 
 In each (q, cell) (``cells``) the closed loop flows exactly (``flows.Flow``); every guard
 (x1 = 0, fc = 0, fc = gamma1, fc = gamma2) is located to machine precision, and jumps
-are applied there (``flows.first_crossing``: closed-form critical points, then a
+are applied there (``crossing.first_crossing``: closed-form critical points, then a
 bracketed Newton/Halley refinement).
 
 ``event_loop`` walks the hybrid time domain (jumps, flows to the next guard crossing,
@@ -22,7 +22,8 @@ from ..core.contact import KelvinVoigt
 from ..core.control import Controller, JumpGuard
 from ..sim.trajectory import ContactEvent, Jump, Solution, Trace
 from .cells import CONTACT, FREE, _Cell, _cell_of
-from .flows import Flow, LinearGuard, first_crossing
+from .crossing import first_crossing
+from .flows import Flow, LinearGuard
 from .grid import GridSampler
 
 _ZENO_JUMPS = 16  # jumps at one instant before the Zeno guard stops the run

@@ -10,7 +10,7 @@ from ..core.control import Affine
 from ..sim.plant import Capabilities, PlantState
 from ..sim.trajectory import ContactEvent
 from .cells import FREE, _cell_guards, _cell_of, _fc_coeffs, _flow
-from .flows import first_crossing
+from .crossing import first_crossing
 
 
 class ReducedPlant:
