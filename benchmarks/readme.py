@@ -130,7 +130,8 @@ def _plural(n: int, word: str) -> str:
 def part_table1(ctx: Context) -> str:
     """Table I: ``hyforce sweep scenarios/paper_nominal.toml --ke 1,...,500``."""
     from hyforce_mj.scenario import SHIPPED, load
-    from hyforce_mj.studies.sweep import SweepParams, sweep
+    from hyforce_mj.studies.sweep import sweep
+    from hyforce_mj.studies.sweep_case import SweepParams
 
     res = sweep(load(SHIPPED / "paper_nominal.toml"), SweepParams(ke=TABLE1_KE),
                 ctx.out / "table1", ctx.workers, None, ctx.progress)
@@ -154,7 +155,8 @@ def part_table1_arm(ctx: Context) -> str:
     """Table I on the arm (``hyforce sweep scenarios/arm_nominal.toml --ke 5,10,25,50 --tol
     0.01``) beside the reduced model with the same unilateral contact and tolerance."""
     from hyforce_mj.scenario import SHIPPED, load
-    from hyforce_mj.studies.sweep import SweepParams, sweep
+    from hyforce_mj.studies.sweep import sweep
+    from hyforce_mj.studies.sweep_case import SweepParams
 
     sc = load(SHIPPED / "arm_nominal.toml")
     t0 = time.perf_counter()
@@ -344,7 +346,8 @@ def part_laws_arm(ctx: Context) -> str:
 def _basin(ctx: Context, folder: str, grid: tuple[Any, Any], plant: str | None) -> Any:
     """``hyforce basin scenarios/paper_nominal.toml --x1 .. --x2 .. [--plant arm] --out``."""
     from hyforce_mj.scenario import SHIPPED, load
-    from hyforce_mj.studies.basin import BasinParams, basin
+    from hyforce_mj.studies.basin import basin
+    from hyforce_mj.studies.basin_start import BasinParams
 
     params = BasinParams(x1=grid[0], x2=grid[1], plant=plant)
     return basin(load(SHIPPED / "paper_nominal.toml"), params, ctx.out / folder, ctx.workers,
@@ -453,7 +456,8 @@ def part_slide(ctx: Context) -> str:
     """``hyforce slide scenarios/arm_slide_v20_mu0p5.toml --speeds 20,50 --mu 0.2,0.5
     --default-rows``; docs/img/slide_<figure>.png."""
     from hyforce_mj.scenario import SHIPPED, load
-    from hyforce_mj.studies.slide import study, write
+    from hyforce_mj.studies.slide import study
+    from hyforce_mj.studies.slide_report import write
 
     name, speeds, mus = SLIDE
 

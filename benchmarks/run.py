@@ -14,7 +14,7 @@ child processes). See benchmarks/README.md for the definitions and the results t
    + ``mj_step1`` + exactly the Pinocchio calls the loop makes, once per physics step.
 2. ``reduced_speedup``: ``scipy.integrate.solve_ivp`` (DOP853, terminal events; the loosest
    rtol in 1e-6..1e-13 whose switch times and final state are within 1e-8 of the exact
-   solution) over ``hybrid.simulate_exact``; the smaller of the nominal and ke = 500 cases.
+   solution) over ``events.simulate_exact``; the smaller of the nominal and ke = 500 cases.
 3. ``sweep_scaling``: Table I sweep (``sweep.sweep``, reduced plant) with 1 worker over 2;
    ``machine_scaling``: the same ratio for two pure-Python CPU loops (each as long as half the
    1-worker sweep) run one after the other vs in 2 processes at once: what the machine gives;
@@ -260,7 +260,7 @@ def _reduced_case(ke: float | None) -> Any:
 
 def bench_reduced(reps: int) -> dict[str, Any]:
     from benchmarks.ivp import simulate_ivp
-    from hyforce_mj.reduced.hybrid import simulate_exact
+    from hyforce_mj.reduced.events import simulate_exact
 
     out: dict[str, Any] = {}
     worst: list[float] = []
@@ -312,7 +312,8 @@ def bench_reduced(reps: int) -> dict[str, Any]:
 def bench_sweep(reps: int, quick: bool) -> dict[str, Any]:
     try:
         sw = importlib.import_module("hyforce_mj.studies.sweep")
-        sweep, params_cls = sw.sweep, sw.SweepParams
+        swc = importlib.import_module("hyforce_mj.studies.sweep_case")
+        sweep, params_cls = sw.sweep, swc.SweepParams
         kes = tuple(float(k) for k in sorted(sw.PAPER))
     except (ImportError, AttributeError) as e:
         return {"available": False, "reason": f"hyforce_mj.studies.sweep not available ({e})"}
@@ -324,7 +325,7 @@ def bench_sweep(reps: int, quick: bool) -> dict[str, Any]:
     params = params_cls(ke=kes)
     t1, t2, hw, split = [], [], [], []
     spins = _spin_iterations(0.5 * _sweep_seconds(sweep, sc, params))
-    cases = [sw.Case(sc.raw, ke, law, params) for ke in sorted(kes) for law in params.laws]
+    cases = [swc.Case(sc.raw, ke, law, params) for ke in sorted(kes) for law in params.laws]
     halves = [cases[0::2], cases[1::2]]
     from multiprocessing import get_context
 
@@ -359,7 +360,7 @@ def _sweep_seconds(sweep: Callable[..., Any], sc: Any, params: Any, workers: int
 
 def _cases(cases: list[Any]) -> int:
     """The sweep's cases computed here, without journal, pool or pickling."""
-    from hyforce_mj.studies.sweep import boundary
+    from hyforce_mj.studies.sweep_case import boundary
 
     for c in cases:
         boundary(c)
@@ -441,7 +442,8 @@ CEILING_S = 5.0  #: longest of each of the two CPU loops of the machine's ceilin
 def _warm_basin() -> None:
     """A Dask worker's imports and a first 2 x 2 map (before the timed runs)."""
     from hyforce_mj.scenario import load
-    from hyforce_mj.studies.basin import BasinParams, basin
+    from hyforce_mj.studies.basin import basin
+    from hyforce_mj.studies.basin_start import BasinParams
 
     basin(load(REDUCED), BasinParams(x1=(-40.0, 0.0, 2), x2=(0.0, 100.0, 2)), workers=1,
           figures=False)
@@ -465,8 +467,9 @@ def _dask_available() -> bool:
 
 def bench_basin(reps: int, size: int) -> dict[str, Any]:
     from hyforce_mj.scenario import load
-    from hyforce_mj.studies.basin import BLOCK as BASIN_BLOCK
-    from hyforce_mj.studies.basin import BasinParams, basin
+    from hyforce_mj.studies.basin import basin
+    from hyforce_mj.studies.basin_start import BLOCK as BASIN_BLOCK
+    from hyforce_mj.studies.basin_start import BasinParams
 
     sc = load(REDUCED)
     params = BasinParams(x1=(-40.0, 0.0, size), x2=(0.0, 100.0, size))
@@ -485,7 +488,8 @@ def bench_basin(reps: int, size: int) -> dict[str, Any]:
 
 def bench_arm_sweep(reps: int, kes: tuple[float, ...]) -> dict[str, Any]:
     from hyforce_mj.scenario import load
-    from hyforce_mj.studies.sweep import SweepParams, sweep
+    from hyforce_mj.studies.sweep import sweep
+    from hyforce_mj.studies.sweep_case import SweepParams
 
     sc = load(ARM)
     params = SweepParams(ke=kes, tol=0.01)
