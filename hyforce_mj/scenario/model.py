@@ -6,7 +6,7 @@ once), ``with_values`` (a document variant) and ``replace`` (a typed variant, se
 from __future__ import annotations
 
 import copy
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 from ..core.affine import AffineController
@@ -39,7 +39,6 @@ from .schema import (
     InitialConfig,
     PlantConfig,
     RunConfig,
-    _check_value,
     _section,
 )
 from .sensor import NoiseConfig, SensorConfig, sensor_config_from_dict
@@ -248,20 +247,15 @@ def _replace(sc: Scenario, sections: dict[str, dict[str, Any]]) -> Scenario:
     raw = _raw_with(sc.raw, sections)
     new: dict[str, Any] = {}
     for sec, vals in sections.items():
-        cls = SECTIONS[sec]
-        valid = [f.name for f in fields(cls)]
-        defaults = {f.name: f.default for f in fields(cls)}
-        upd: dict[str, Any] = {}
-        for k, v in vals.items():
-            if k not in valid:
-                raise ScenarioError(f"{sec}.{k}", "unknown key" + _suggest(k, valid))
-            if sec == "initial" and k == "q" and sc.affine is not None:
-                upd[k] = _initial_mode(sc.affine, v)
-            elif sec == "controller":
-                continue  # resolved below from the document's given keys
-            else:
-                upd[k] = defaults[k] if v is None else _check_value(sec, k, v, defaults[k])
-        new[sec] = replace(getattr(sc, sec), **upd) if upd else getattr(sc, sec)
+        if sec == "controller":
+            continue  # resolved below from the document's given keys
+        mode_q = sec == "initial" and "q" in vals and sc.affine is not None  # a mode's name
+        values = {k: v for k, v in vals.items() if v is not None and not (mode_q and k == "q")}
+        checked = _section({sec: values}, sec, SECTIONS[sec])[0]  # the per-key checks; None:
+        upd = {k: getattr(checked, k) for k in vals}  # back to the default
+        if mode_q and sc.affine is not None:
+            upd["q"] = _initial_mode(sc.affine, vals["q"])
+        new[sec] = replace(getattr(sc, sec), **upd)
     plant = new.get("plant", sc.plant)
     noise = new.get("noise", sc.noise)
     run = new.get("run", sc.run)
