@@ -115,3 +115,44 @@ def test_one_design_per_run_and_per_compare(designs: dict[str, int]) -> None:
     hy.montecarlo("robust_box", hy.MCParams(sigma=(0.5,), runs=20, laws=("hybrid",)),
                   workers=1)
     assert designs == {"design": 0, "robust": 1}
+
+
+@pytest.mark.parametrize("law", ["hybrid", "threshold", "discontinuous", "guarded"])
+def test_a_sweep_case_is_the_document_case(law: str) -> None:
+    """A sweep's case as a typed variant of its law's scenario equals the case made from the
+    document (the previous path: with_law, the designed gains dropped, ke set, from_dict; it
+    dropped the file's hash, which the variant keeps as with_values always has)."""
+    import dataclasses
+
+    from hyforce_mj.studies.lawset import law_scenario
+    from hyforce_mj.studies.sweep_case import case_scenario
+
+    sc = hy.load("paper_nominal")
+    base = law_scenario(sc, law, "sweep.laws")
+    for ke in (5.0, 20.0, 50.0):
+        ref = dataclasses.replace(case_scenario(sc.raw, ke, law), source_hash=sc.source_hash)
+        assert case_scenario(sc.raw, ke, law, base) == ref
+
+
+def test_a_monte_carlo_run_is_the_document_run() -> None:
+    """A Monte Carlo run's scenario (the law's, with its seed, sigma and a drawn surface) as a
+    typed variant equals the document's (the previous path: the noise and the drawn surface
+    written into the document, the belief pinned to the scenario's surface, from_dict)."""
+    from hyforce_mj.studies.lawset import law_scenario, with_law
+    from hyforce_mj.studies.montecarlo import MCTask, run_seed, surface, task_scenario
+
+    sc = hy.load("paper_nominal")
+    params = hy.MCParams(sigma=(0.5, 2.0), runs=3, laws=("hybrid", "threshold"), seed=4,
+                         ke_range=(8.0, 12.0), be_range=(0.25, 0.35))
+    for law in params.laws:
+        base = law_scenario(sc, law, "montecarlo.laws")
+        for si in range(2):
+            for i in range(3):
+                r = with_law(sc.raw, law)
+                r["environment"]["ke"], r["environment"]["be"] = surface(params, sc, si, i)
+                r["controller"].update(design_ke=sc.environment.ke, design_be=sc.environment.be)
+                r.setdefault("noise", {}).update(force_std=params.sigma[si],
+                                                 sample_time=params.sample_time,
+                                                 seed=run_seed(4, si, i))
+                ref = from_dict(r, name=sc.name, source_hash=sc.source_hash)
+                assert task_scenario(MCTask(base, law, si, i, params)) == ref

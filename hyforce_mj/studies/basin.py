@@ -210,13 +210,13 @@ def basin(scenario: Scenario | str | Path, params: BasinParams | None = None,
     raw = copy.deepcopy(sc.raw)
     block = params.block or (BLOCK if plant == "reduced" else 1)
     params = replace(params, plant=plant, block=block)
-    certs = {label(law): settling(law_scenario(raw, law, params)).to_dict()  # as tasks do
-             for law in params.laws}
+    per_law = {law: law_scenario(raw, law, params) for law in params.laws}  # once per law
+    certs = {label(law): settling(per_law[law]).to_dict() for law in params.laws}
     said = notes(sc, params.laws, "basin.laws")
     files = files_hash(params.laws, "basin.laws")
     n = params.x1[2] * params.x2[2]
-    tasks = [Task(raw, law, k0, min(k0 + block, n), params, plant) for law in params.laws
-             for k0 in range(0, n, block)]
+    tasks = [Task(raw, law, k0, min(k0 + block, n), params, plant, per_law[law])
+             for law in params.laws for k0 in range(0, n, block)]
     agree: dict[str, float] | None = None
     ref: Table | None = None
     if plant == "arm":  # the reduced model on the same grid, with the arm's unilateral contact

@@ -7,7 +7,7 @@ and its status word (:func:`classify`, :data:`STATUS`), journaled as :data:`RECO
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -116,6 +116,9 @@ class Task:
     k1: int  #: one past the last
     params: BasinParams
     plant: str
+    #: the law's scenario (:func:`law_scenario`, made once per law by ``basin``); None: made
+    #: from ``raw`` by the task itself
+    scenario: Scenario | None = field(default=None, compare=False, repr=False)
 
     @property
     def key(self) -> str:
@@ -146,7 +149,7 @@ def cells(task: Task) -> list[list[Any]]:
     """The records of the task's starts (``basin``'s docstring), each the list of its
     :data:`RECORD` values (a compact journal line: no repeated keys)."""
     p = task.params
-    sc = law_scenario(task.raw, task.law, p)
+    sc = task.scenario if task.scenario is not None else law_scenario(task.raw, task.law, p)
     settle = settling(sc)
     ctrl = sc.build_controller()
     x1s, x2s, n1 = centres(p.x1), centres(p.x2), p.x1[2]

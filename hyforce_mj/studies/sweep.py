@@ -56,7 +56,7 @@ from ..sim.budget import limits as make_limits
 from ..sim.trajectory import BOUNCE_DEFINITION
 from .executor import StudyResult, run_study
 from .journal import fingerprint
-from .lawset import files_hash, label, notes
+from .lawset import files_hash, label, law_scenario, notes
 from .lawset import own_default as _own_default
 from .sweep_case import (
     DESIGNED,
@@ -341,7 +341,9 @@ def sweep(scenario: Scenario | str | Path, params: SweepParams, out: str | Path 
     est = estimate(scenario, params)
     est.check(make_limits(limits, max_rows=max_rows, max_steps=max_steps, max_runs=max_runs))
     raw = copy.deepcopy(scenario.raw)
-    cases = [Case(raw, ke, law, params) for ke in sorted(params.ke) for law in params.laws]
+    per_law = {law: law_scenario(scenario, law, "sweep.laws") for law in params.laws}
+    cases = [Case(raw, ke, law, params, per_law[law]) for ke in sorted(params.ke)
+             for law in params.laws]
     said = notes(scenario, params.laws, "sweep.laws")
     files = files_hash(params.laws, "sweep.laws")
     return run_study(SweepResult, "sweep", "case", boundary, cases, [c.key for c in cases],

@@ -10,7 +10,7 @@ from __future__ import annotations
 import copy
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 from ..errors import InputError
@@ -83,6 +83,9 @@ class Case:
     ke: float
     law: str
     params: SweepParams
+    #: the law's scenario (``lawset.law_scenario``, made once per law by ``sweep``): the case
+    #: is then a typed variant of it; None: made from ``raw`` (the document)
+    scenario: Scenario | None = field(default=None, compare=False, repr=False)
 
     @property
     def key(self) -> str:
@@ -95,9 +98,17 @@ def designed(raw: dict[str, Any], law: str) -> bool:
     return law in LAWS3 and raw.get("controller", {}).get("design", "manual") == "auto"
 
 
-def case_scenario(raw: dict[str, Any], ke: float, law: str) -> Scenario:
+def case_scenario(raw: dict[str, Any], ke: float, law: str, base: Scenario | None = None
+                  ) -> Scenario:
     """The scenario at stiffness ``ke`` with the law ``law``, designed by the paper's rule
-    (a fixed law: its controller as given, ``lawset.with_law``)."""
+    (a fixed law: its controller as given, ``lawset.with_law``). ``base``: the law's scenario
+    (``lawset.law_scenario`` of the document ``raw``): then a typed variant of it (the same
+    scenario, ``Scenario.replace``), else made from the document."""
+    name = f"ke{ke:g}_{label(law)}"
+    if base is not None:
+        ctrl = {"law": law, **dict.fromkeys(DESIGNED)} if designed(raw, law) else {}
+        sc = base.replace(environment={"ke": float(ke)}, **({"controller": ctrl} if ctrl else {}))
+        return replace(sc, name=name)
     if designed(raw, law):
         r = copy.deepcopy(raw)
         ctrl = r.setdefault("controller", {})
@@ -107,7 +118,7 @@ def case_scenario(raw: dict[str, Any], ke: float, law: str) -> Scenario:
     else:
         r = with_law(raw, law, field="sweep.laws")
     r.setdefault("environment", {})["ke"] = float(ke)
-    return from_dict(r, name=f"ke{ke:g}_{label(law)}")
+    return from_dict(r, name=name)
 
 
 def certified(sc: Scenario, m: Metrics) -> bool:
@@ -153,7 +164,7 @@ def classify(sc: Scenario, x1: float, plant: str | None, settle: Settling | None
 def boundary(case: Case) -> dict[str, Any]:
     """Bracket, bisect and check the no-bounce boundary of one (ke, law). Lengths in mm."""
     p = case.params
-    sc = case_scenario(case.raw, case.ke, case.law)
+    sc = case_scenario(case.raw, case.ke, case.law, case.scenario)
     fixed = not designed(case.raw, case.law)
     settle = settling(sc) if fixed else None
     runs: list[dict[str, Any]] = []
