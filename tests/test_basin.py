@@ -412,3 +412,18 @@ def test_arm_map_of_the_affine_encoding_equals_the_builtin(sc):
         assert {k: v for k, v in a.items() if k != "law"} == \
             {k: v for k, v in b.items() if k != "law"}
     assert aff.meta["agreement"]["affine"] == ref.meta["agreement"]["hybrid"]
+
+
+def test_a_noisy_map_says_what_its_runs_measured(tmp_path) -> None:
+    """basin.json's sensor is the scenario's noise and stages (its runs have them), and
+    basin.md says them; a noise-free map records the exact measurement and no line."""
+    sc = hy.load(NOMINAL).replace(run={"duration": 3.0})
+    noisy = sc.replace(noise={"force_std": 0.3, "sample_time": 1e-3, "seed": 5},
+                       sensor={"delay": 2})
+    p = hy.BasinParams(x1=(-2.0, 0.0, 2), x2=(0.0, 1.0, 1), laws=("hybrid",))
+    res = hy.basin(noisy, p, tmp_path / "n", workers=1, figures=False)
+    s = res.meta["sensor"]
+    assert (s["force_std"], s["delay"], s["stages"]) == (0.3, 2, ["noise", "delay"])
+    assert s["text"] + "." in (tmp_path / "n" / "basin.md").read_text()
+    clean = hy.basin(sc, p, tmp_path / "c", workers=1, figures=False)
+    assert clean.meta["sensor"]["ideal"] and "sensor:" not in clean.markdown

@@ -333,6 +333,8 @@ def test_resumes_a_journal_of_the_previous_version(tmp_path):
     assert (tmp_path / "table.md").read_text() == (OLD / "table.md").read_text() + \
         f"\nNote: {note}.\n"
     assert new_json.pop("x0_status") == X0_STATUS
+    sensor = new_json.pop("sensor")  # what shaped the measurement: nothing (the exact model)
+    assert sensor["ideal"] and sensor["sample_time"] == 0.0 and sensor["stages"] == []
     assert new_json == json.loads((OLD / "table.json").read_text())
     with open(OLD / "table.csv", newline="") as fh:
         old = list(csv.DictReader(fh))
@@ -359,3 +361,18 @@ def test_without_out_nothing_is_written(sc, reference, tmp_path, monkeypatch):
     assert res.table.to_csv() == (reference / "table.csv").read_text()
     assert res.markdown == (reference / "table.md").read_text()
     assert res.computed == 9
+
+
+def test_a_noisy_sweep_says_what_its_runs_measured(sc, tmp_path) -> None:
+    """A sweep of a scenario with its own noise and [sensor] stages (its runs have them)
+    records them: table.json's sensor equals the scenario's, table.md has the line."""
+    noisy = sc.replace(noise={"force_std": 0.2, "sample_time": 1e-3, "seed": 2},
+                       sensor={"lowpass_hz": 80.0}, run={"duration": 3.0})
+    res = hy.sweep(noisy, hy.SweepParams(ke=(10.0,), laws=("hybrid",), tol=0.5), tmp_path,
+                   workers=1)
+    s = json.loads((tmp_path / "table.json").read_text())["sensor"]
+    assert s == res.meta["sensor"]
+    assert (s["force_std"], s["sample_time"], s["lowpass_hz"], s["stages"]) == \
+        (0.2, 1e-3, 80.0, ["noise", "lowpass"])
+    line = "sensor: sigma 0.2 N, low-pass 80 Hz, every 1 ms"
+    assert s["text"] == line and line + "." in (tmp_path / "table.md").read_text()

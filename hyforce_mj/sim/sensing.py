@@ -83,6 +83,16 @@ def describe_pipeline(noise: NoiseConfig, sensor: SensorConfig | None = None,
     return d
 
 
+def describe_runs(noise: NoiseConfig, sensor: SensorConfig, plant: str,
+                  control_period: float) -> dict[str, Any]:
+    """:func:`describe_pipeline` of a study's runs on ``plant``: sampled at
+    ``noise.sample_time``, else (the arm) at its ``control_period`` [s], else (the reduced
+    model) the exact simulation (period 0)."""
+    dt = noise.sample_time if noise.sample_time > 0 else (control_period if plant == "arm"
+                                                          else 0.0)
+    return describe_pipeline(noise, sensor, dt)
+
+
 def sensor_line(d: dict[str, Any]) -> str:
     """The short line of a :func:`describe_pipeline` object, e.g. "sensor: sigma 0.5 N,
     low-pass 50 Hz, delay 2 samples (2 ms), every 1 ms"; "noise-free" when no noise acted,

@@ -61,6 +61,7 @@ from ..io.table import Table
 from ..scenario import Scenario, as_scenario, from_dict
 from ..sim.budget import NO_LIMITS, Estimate, Hint, Limits, estimate_run, estimate_study
 from ..sim.budget import limits as make_limits
+from ..sim.sensing import describe_runs
 from ..sim.trajectory import BOUNCE_DEFINITION
 from .basin_start import (
     BLOCK,
@@ -74,7 +75,7 @@ from .basin_start import (
 )
 from .executor import StudyResult, run_study
 from .journal import fingerprint
-from .lawset import files_hash, label, notes, own_default, settling
+from .lawset import control_period, files_hash, label, notes, own_default, settling, with_sensor
 
 
 def summary(params: BasinParams, table: Table) -> dict[str, dict[str, Any]]:
@@ -229,9 +230,11 @@ def basin(scenario: Scenario | str | Path, params: BasinParams | None = None,
                     workers=workers, scheduler=scheduler, figures=False,
                     limits=NO_LIMITS).table  # counted in this map's estimate
 
+    sensor = describe_runs(sc.noise, sc.sensor, plant, control_period(sc))
+
     def make(recs: dict[str, Any]) -> tuple[Table, str, dict[str, Any]]:
         nonlocal agree
-        table, md, meta = tables(params, plant, recs, tasks, certs, said)
+        table, md, meta = with_sensor(tables(params, plant, recs, tasks, certs, said), sensor)
         if ref is not None:
             agree = agreement(table, ref)
             meta["agreement"] = agree

@@ -41,6 +41,7 @@ from ..core import certificate
 from ..core.control import LAWS
 from ..errors import InputError
 from ..scenario import SECTIONS, SHIPPED, from_dict
+from ..scenario.arm import ArmConfig
 
 if TYPE_CHECKING:
     from ..scenario import Scenario
@@ -321,3 +322,20 @@ def certificate_of(sc: Scenario) -> certificate.Certificate | None:
         return None
     return certificate.make(sc.environment.ke, sc.environment.be, float(c.fd), float(c.kf), sc.plant.mass,
                 c.p1, c.p2, None if leave is None else float(leave))
+
+
+def control_period(sc: Scenario) -> float:
+    """The arm's control period [s] for ``sc`` (its ``[arm]``, or the default one a reduced
+    scenario gets on the arm)."""
+    return float((sc.arm if sc.arm is not None else ArmConfig()).control_period)
+
+
+def with_sensor(made: tuple[Any, str, dict[str, Any]], sensor: dict[str, Any]
+                ) -> tuple[Any, str, dict[str, Any]]:
+    """A study's (table, markdown, meta) with what shaped its measurement
+    (``sim.sensing.describe_runs``): ``meta["sensor"]`` always, a ``sensor: ...`` line in the
+    markdown where anything but the true state reached the controller (noise, a stage)."""
+    table, md, meta = made
+    if not sensor["ideal"]:
+        md += "\n" + sensor["text"] + ".\n"
+    return table, md, {**meta, "sensor": sensor}

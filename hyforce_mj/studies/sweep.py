@@ -53,10 +53,11 @@ from ..io.table import Table
 from ..scenario import Scenario, as_scenario
 from ..sim.budget import Estimate, Hint, Limits, estimate_run, estimate_study, sweep_runs_bound
 from ..sim.budget import limits as make_limits
+from ..sim.sensing import describe_runs
 from ..sim.trajectory import BOUNCE_DEFINITION
 from .executor import StudyResult, run_study
 from .journal import fingerprint
-from .lawset import files_hash, label, law_scenario, notes
+from .lawset import control_period, files_hash, label, law_scenario, notes, with_sensor
 from .lawset import own_default as _own_default
 from .sweep_case import (
     DESIGNED,
@@ -346,10 +347,13 @@ def sweep(scenario: Scenario | str | Path, params: SweepParams, out: str | Path 
              for law in params.laws]
     said = notes(scenario, params.laws, "sweep.laws")
     files = files_hash(params.laws, "sweep.laws")
+    plant = params.plant or scenario.plant.kind
+    sensor = describe_runs(scenario.noise, scenario.sensor, plant, control_period(scenario))
     return run_study(SweepResult, "sweep", "case", boundary, cases, [c.key for c in cases],
                      {"scenario_hash": fingerprint(raw), **asdict(params)}
                      | ({"law_files": files} if files else {}),
-                     lambda recs: tables(params, recs, raw, said), out, "table", workers,
+                     lambda recs: with_sensor(tables(params, recs, raw, said), sensor), out,
+                     "table", workers,
                      scheduler, progress,
                      None if announce is None else lambda todo, n: announce(est * (todo / n)),
                      force=force)
