@@ -191,13 +191,7 @@ def tables(params: SweepParams, recs: dict[str, dict[str, Any]], raw: dict[str, 
                   f"{num(x0['discontinuous'])} | {ref[4]} | {num(x0['threshold'])} |")
     viol = {k: r["monotone_violations"] for k, r in sorted(recs.items())
             if r["monotone_violations"]}
-    meta = {"bounce_definition": BOUNCE_DEFINITION, "params": asdict(params),
-            "scenario_hash": fingerprint(raw), "design_rule": __doc__.split("\n\n")[1],
-            "tolerance": f"bracket width <= min({params.tol:g} mm, {params.rtol:g} * |x0|)",
-            "assumption": "clean starts form an interval [x0, 0); checked at "
-                          f"{INSIDE} * x0 (clean) and {OUTSIDE} * x_bounce (bounce)",
-            "monotone_violations": viol, "x0_status": X0_STATUS,
-            "cases": [recs[k] for k in sorted(recs)]}
+    meta = _meta(params, recs, raw, viol)
     md += ["", f"Units: mm, mm/s, N. x0 = farthest start x1(0) (x2(0) = 0, q = 0) without "
            f"bounce ({BOUNCE_DEFINITION}), tolerance {meta['tolerance']}; '<x' = no bounce "
            "from any start up to x (the cap, or on the arm the farthest start it can be placed "
@@ -208,6 +202,19 @@ def tables(params: SweepParams, recs: dict[str, dict[str, Any]], raw: dict[str, 
            f"Monotonicity assumption: {meta['assumption']}; violations: {viol or 'none'}."]
     _notes(md, meta, params, recs, raw, said)
     return Table.from_records(CSV_COLUMNS, rows), "\n".join(md) + "\n", meta
+
+
+def _meta(params: SweepParams, recs: dict[str, dict[str, Any]], raw: dict[str, Any],
+          viol: dict[str, Any], extra: dict[str, Any] | None = None) -> dict[str, Any]:
+    """table.json's object (``extra``: a fixed-law sweep's keys, after the design rule)."""
+    return {"bounce_definition": BOUNCE_DEFINITION, "params": asdict(params),
+            "scenario_hash": fingerprint(raw), "design_rule": __doc__.split("\n\n")[1],
+            **(extra or {}),
+            "tolerance": f"bracket width <= min({params.tol:g} mm, {params.rtol:g} * |x0|)",
+            "assumption": "clean starts form an interval [x0, 0); checked at "
+                          f"{INSIDE} * x0 (clean) and {OUTSIDE} * x_bounce (bounce)",
+            "monotone_violations": viol, "x0_status": X0_STATUS,
+            "cases": [recs[k] for k in sorted(recs)]}
 
 
 def _notes(md: list[str], meta: dict[str, Any], params: SweepParams,
@@ -261,14 +268,7 @@ def _tables_fixed(params: SweepParams, recs: dict[str, dict[str, Any]], raw: dic
                 f"{r['ke']:g}")
     rules = [f"{n}: " + ", ".join(f"{rule} at ke = {', '.join(k)}" for rule, k in d.items())
              for n, d in by_rule.items()]
-    meta = {"bounce_definition": BOUNCE_DEFINITION, "params": asdict(params),
-            "scenario_hash": fingerprint(raw), "design_rule": __doc__.split("\n\n")[1],
-            "fixed_laws": fixed, "settling": rules,
-            "tolerance": f"bracket width <= min({params.tol:g} mm, {params.rtol:g} * |x0|)",
-            "assumption": "clean starts form an interval [x0, 0); checked at "
-                          f"{INSIDE} * x0 (clean) and {OUTSIDE} * x_bounce (bounce)",
-            "monotone_violations": viol, "x0_status": X0_STATUS,
-            "cases": [recs[k] for k in sorted(recs)]}
+    meta = _meta(params, recs, raw, viol, {"fixed_laws": fixed, "settling": rules})
     md += ["", f"Units: mm, mm/s, N. x0 = farthest start x1(0) (x2(0) = 0, q = 0; an affine "
            f"law: its start mode) without bounce ({BOUNCE_DEFINITION}) that ends settled, "
            f"tolerance {meta['tolerance']}; '<x' = no bounce from any start up to x; "
