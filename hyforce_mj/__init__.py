@@ -16,6 +16,7 @@ The public API (``import hyforce_mj as hy``)::
     hy.montecarlo(sc, hy.MCParams(sigma=(0.5,), runs=4)).table        # (out= to journal)
     hy.basin(sc, hy.BasinParams(x1=(-40, 0, 50), x2=(0, 100, 50))).table  # no-bounce map
     hy.compare(sc), hy.calibrate("panda", 10, 0.3), hy.video(sc, "film.mp4")
+    hy.solref_for("model.xml", "ball", "floor", ke=10, be=0.3)  # any MuJoCo model's contact
     hy.run(sc, loop=hy.LoopOptions(limits=hy.Limits(max_rows=1e9), progress=print))
                                                           # above a limit: refused before it
                                                           # starts, hy.LimitError (budget)
@@ -23,12 +24,13 @@ The public API (``import hyforce_mj as hy``)::
     hy.load("law_spott").build_controller()               # law = "affine": hy.AffineController
 
 Everything listed in ``__all__`` is importable from here; the arm (mujoco, pinocchio) is
-imported only when ``calibrate``, ``Calibration`` or ``ArmConfig`` is first used, or an arm
-run starts. Filming and arm runs on a machine without a display need ``MUJOCO_GL=egl`` (or
-``osmesa``) in the environment before mujoco is first imported; the ``hyforce`` command sets
-it, a script or notebook sets it itself. The functions ``run``, ``design``, ``compare``,
-``sweep``, ``montecarlo``, ``basin`` and ``video`` share their names with the modules that implement
-them: import a module's other names with ``from hyforce_mj.studies.sweep_case import Case``.
+imported only when ``calibrate``, ``Calibration``, ``ArmConfig``, ``solref_for`` or
+``SolrefResult`` is first used, or an arm run starts. Filming and arm runs on a machine
+without a display need ``MUJOCO_GL=egl`` (or ``osmesa``) in the environment before mujoco
+is first imported; the ``hyforce`` command sets it, a script or notebook sets it itself.
+The functions ``run``, ``design``, ``compare``, ``sweep``, ``montecarlo``, ``basin`` and
+``video`` share their names with the modules that implement them: import a module's other
+names with ``from hyforce_mj.studies.sweep_case import Case``.
 """
 
 from __future__ import annotations
@@ -70,6 +72,7 @@ from .viz.video import export as video
 
 if TYPE_CHECKING:
     from .arm.calibration import Calibration, calibrate
+    from .arm.solref import SolrefResult, solref_for
     from .scenario.arm import ArmConfig
 
 __all__ = [
@@ -79,16 +82,18 @@ __all__ = [
     "Discontinuous", "Estimate", "ForceLaw", "HybridHysteresis", "HyforceError", "InputError",
     "LimitError", "Limits", "LoopOptions", "MCParams", "Measurement", "Metrics", "MonteCarloResult",
     "OutputError", "PositionPD", "RobustDesign", "RunError", "RunResult", "SampledController",
-    "Scenario", "ScenarioError", "SensorConfig", "Summary", "SurfaceStep", "SweepParams",
-    "SweepResult", "Table", "Threshold", "VideoOptions", "VideoResult", "__version__", "basin",
+    "Scenario", "ScenarioError", "SensorConfig", "SolrefResult", "Summary", "SurfaceStep",
+    "SweepParams", "SweepResult", "Table", "Threshold", "VideoOptions", "VideoResult", "__version__", "basin",
     "calibrate", "compare", "design", "from_dict", "from_switched", "load", "montecarlo",
-    "robust_design", "run", "sweep", "video", "write_run",
+    "robust_design", "run", "solref_for", "sweep", "video", "write_run",
 ]
 
 _LAZY = {  # name -> module: importing these imports mujoco and pinocchio
     "calibrate": "hyforce_mj.arm.calibration",
     "Calibration": "hyforce_mj.arm.calibration",
     "ArmConfig": "hyforce_mj.scenario.arm",
+    "solref_for": "hyforce_mj.arm.solref",
+    "SolrefResult": "hyforce_mj.arm.solref",
 }
 
 

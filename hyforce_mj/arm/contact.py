@@ -34,17 +34,34 @@ sticks viscously (``f_t = -impratio (b_t v_t + d/((1-d) Ahat) a_t)``).
 
 from __future__ import annotations
 
+import mujoco
 import numpy as np
 
 from hyforce_mj.arm.model import World
 from hyforce_mj.units import damping_to_si, stiffness_to_si
 
 CONTACT_IMPEDANCE = 1e-3  #: d of solimp: small, so that R >> A and a0 barely matters
+
+
+def bodies_inverse_mass(model: mujoco.MjModel, body1: int, body2: int) -> float:
+    """MuJoCo's compile-time contact inverse mass Ahat [1/kg] between two bodies: the sum of
+    their translational ``body_invweight0`` (0 for the world and bodies welded to it)."""
+    return float(model.body_invweight0[body1, 0] + model.body_invweight0[body2, 0])
+
+
 def contact_inverse_mass(world: World) -> float:
     """MuJoCo's contact inverse-mass estimate Ahat [1/kg] for tip vs plate (world)."""
     m = world.mj_model
-    return float(m.body_invweight0[world.tip_body, 0]
-                 + m.body_invweight0[m.geom_bodyid[world.plate_geom], 0])
+    return bodies_inverse_mass(m, world.tip_body, int(m.geom_bodyid[world.plate_geom]))
+
+
+def kelvin_voigt_solref(ke: float, be: float, ahat: float,
+                        d: float = CONTACT_IMPEDANCE) -> tuple[np.ndarray, np.ndarray]:
+    """The solref, solimp making MuJoCo's normal contact force ``ke*pen + be*rate``: ke [N/mm],
+    be [N*s/mm], ahat [1/kg] (:func:`bodies_inverse_mass`); solref = -(ke, be) (1-d) Ahat (SI),
+    solimp = (d, d, 0.001, 0.5, 2) (constant impedance d)."""
+    solref = -np.array([stiffness_to_si(ke), damping_to_si(be)]) * (1.0 - d) * ahat
+    return solref, np.array([d, d, 0.001, 0.5, 2.0])
 
 
 def set_plate_contact(world: World, ke: float, be: float,
@@ -54,8 +71,7 @@ def set_plate_contact(world: World, ke: float, be: float,
     ``solreffriction = (solref[0], -b_t (1 - d) Ahat)``, ``b_t = friction_damping`` [N*s/mm]."""
     d = CONTACT_IMPEDANCE
     ahat = contact_inverse_mass(world)
-    solref = -np.array([stiffness_to_si(ke), damping_to_si(be)]) * (1.0 - d) * ahat
-    solimp = np.array([d, d, 0.001, 0.5, 2.0])
+    solref, solimp = kelvin_voigt_solref(ke, be, ahat, d)
     m = world.mj_model
     for g in (world.tip_geom, world.plate_geom):
         m.geom_solref[g] = solref
