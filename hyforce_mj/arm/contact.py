@@ -64,6 +64,13 @@ def kelvin_voigt_solref(ke: float, be: float, ahat: float,
     return solref, np.array([d, d, 0.001, 0.5, 2.0])
 
 
+def friction_solref(solref: np.ndarray, friction_damping: float, ahat: float,
+                    d: float = CONTACT_IMPEDANCE) -> tuple[float, float]:
+    """The friction rows' ``solreffriction = (solref[0], -b_t (1-d) Ahat)``, b_t =
+    ``friction_damping`` [N*s/mm] (elliptic cone; see the module docstring)."""
+    return float(solref[0]), -damping_to_si(friction_damping) * (1.0 - d) * ahat
+
+
 def set_plate_contact(world: World, ke: float, be: float,
                       friction_damping: float = 2e-4) -> tuple[np.ndarray, np.ndarray]:
     """Make the tip/plate contact Kelvin-Voigt: ke [N/mm], be [N*s/mm]; returns solref, solimp.
@@ -81,7 +88,7 @@ def set_plate_contact(world: World, ke: float, be: float,
     if m.npair:
         m.pair_solref[0] = solref
         m.pair_solimp[0] = solimp
-        m.pair_solreffriction[0] = (solref[0], -damping_to_si(friction_damping) * (1.0 - d) * ahat)
+        m.pair_solreffriction[0] = friction_solref(solref, friction_damping, ahat, d)
         m.pair_margin[0] = 0.0
         m.pair_gap[0] = 0.0
     return solref, solimp

@@ -21,11 +21,18 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from hyforce_mj.arm.contact import CONTACT_IMPEDANCE, bodies_inverse_mass, kelvin_voigt_solref
+from hyforce_mj.arm.contact import (
+    CONTACT_IMPEDANCE,
+    bodies_inverse_mass,
+    friction_solref,
+    kelvin_voigt_solref,
+)
 from hyforce_mj.errors import InputError, suggest
+from hyforce_mj.scenario.arm import ArmConfig
 from hyforce_mj.units import damping_to_si, stiffness_to_si
 
 TIMESTEPS_PER_TIME_CONSTANT = 2.0  #: MuJoCo's rule: a contact's time constant >= 2 timesteps
+FRICTION_DAMPING = ArmConfig().friction_damping  #: b_t of the friction rows [N*s/mm]
 MAX_STEPS = 400_000  #: press-test steps at most (the duration is shortened to fit)
 
 
@@ -39,6 +46,11 @@ class SolrefResult:
     be: float  #: target N*s/mm
     solref: tuple[float, float]  #: per contact point (SI, negative: direct stiffness, damping)
     solimp: tuple[float, float, float, float, float]
+    #: the friction rows' (solref[0], -b_t (1-d) Ahat), b_t = ArmConfig().friction_damping
+    solreffriction: tuple[float, float]
+    condim: int  #: the pair's: the larger of the geoms' (MuJoCo's rule without a pair)
+    friction: tuple[float, float, float, float, float]  #: the pair's: the geoms' larger ones
+    elliptic: bool  #: the snippet sets <option cone="elliptic"> (condim > 1, pyramidal model)
     timestep: float  #: s
     timestep_given: bool  #: the timestep differs from the model's (the snippet sets <option>)
     Ahat: float  #: compile-time contact inverse mass [1/kg]
@@ -56,12 +68,14 @@ class SolrefResult:
         """The MJCF to paste (a ``<pair>`` in ``<contact>``, the ``<option>`` if needed)."""
         f = " ".join(f"{v:.9g}" for v in self.solref)
         i = " ".join(f"{v:g}" for v in self.solimp)
-        lines = []
-        if self.timestep_given:
-            lines.append(f'<option timestep="{self.timestep:g}"/>')
+        opt = (f' timestep="{self.timestep:g}"' if self.timestep_given else "") + (
+            ' cone="elliptic"' if self.elliptic else "")
+        lines = [f"<option{opt}/>"] if opt else []
+        fr = (f' friction="{" ".join(f"{v:g}" for v in self.friction)}" solreffriction="'
+              f'{" ".join(f"{v:.9g}" for v in self.solreffriction)}"' if self.condim > 1 else "")
         lines += ["<contact>",
-                  f'  <pair geom1="{self.geom1}" geom2="{self.geom2}" solref="{f}" '
-                  f'solimp="{i}" margin="0" gap="0"/>',
+                  f'  <pair geom1="{self.geom1}" geom2="{self.geom2}" condim="{self.condim}" '
+                  f'solref="{f}" solimp="{i}"{fr} margin="0" gap="0"/>',
                   "</contact>"]
         return "\n".join(lines)
 
@@ -77,6 +91,9 @@ class SolrefResult:
             "recompute;",
             f"the timestep {self.timestep:g} s must stay <= time constant / 2 = "
             f"{self.time_constant_s / 2:.3g} s;",
+            *(["friction: the elliptic cone and the friction rows' own small damping "
+               "(solreffriction) keep their damping out of the normal force; raise <option "
+               "impratio> for firmer sticking;"] if self.condim > 1 else []),
             "put them on a <pair> (as above): solref on the geoms themselves is mixed by "
             "solmix and replaced by <option o_solref> when override is enabled "
             "(and by MuJoCo 4.1+'s global contact options).",
@@ -136,30 +153,43 @@ def _pair_index(m: mujoco.MjModel, g1: int, g2: int) -> int | None:
     return None
 
 
+def _pair_contact(m: mujoco.MjModel, g1: int, g2: int) -> tuple[int, np.ndarray]:
+    """The pair's condim and 5 frictions: the model's pair, else MuJoCo's rule for the geoms
+    (the larger condim, the larger friction of each kind)."""
+    p = _pair_index(m, g1, g2)
+    if p is not None:
+        return int(m.pair_dim[p]), np.array(m.pair_friction[p])
+    f = np.maximum(m.geom_friction[g1], m.geom_friction[g2])
+    return max(int(m.geom_condim[g1]), int(m.geom_condim[g2])), f[[0, 0, 1, 2, 2]]
+
+
 def _test_model(m0: mujoco.MjModel, spec: mujoco.MjSpec | None, g1: int, g2: int,
-                names: tuple[str, str], solref: np.ndarray, solimp: np.ndarray,
-                dt: float) -> mujoco.MjModel:
-    """The model with the pair's solref/solimp (a pair added through the spec if none)."""
+                names: tuple[str, str], values: dict[str, Any], dt: float,
+                elliptic: bool) -> mujoco.MjModel:
+    """The model with the pair's values (solref, solimp, solreffriction, condim, friction; a
+    pair added through the spec if there is none), ``dt``, gravity off."""
     m = m0
     p = _pair_index(m0, g1, g2)
     if p is None and spec is not None:
-        spec.add_pair(geomname1=names[0], geomname2=names[1], solref=solref, solimp=solimp,
-                      margin=0.0, gap=0.0)
+        spec.add_pair(geomname1=names[0], geomname2=names[1], margin=0.0, gap=0.0, **values)
         m = spec.compile()
         p = _pair_index(m, g1, g2)
     if p is not None:
-        m.pair_solref[p] = solref
-        m.pair_solimp[p] = solimp
+        m.pair_solref[p] = values["solref"]
+        m.pair_solimp[p] = values["solimp"]
+        m.pair_solreffriction[p] = values["solreffriction"]
         m.pair_margin[p] = 0.0
         m.pair_gap[p] = 0.0
     else:  # a compiled model without a pair: both geoms carry the same values
         for g in (g1, g2):
-            m.geom_solref[g] = solref
-            m.geom_solimp[g] = solimp
+            m.geom_solref[g] = values["solref"]
+            m.geom_solimp[g] = values["solimp"]
             m.geom_margin[g] = 0.0
             m.geom_gap[g] = 0.0
     m.opt.timestep = dt
     m.opt.gravity[:] = 0.0
+    if elliptic:
+        m.opt.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
     return m
 
 
@@ -253,10 +283,14 @@ def solref_for(model: Any, geom1: str, geom2: str, ke: float, be: float,
     d0 = mujoco.MjData(m0)
     mujoco.mj_forward(m0, d0)
     points = max(1, sum({int(c.geom[0]), int(c.geom[1])} == {g1, g2} for c in d0.contact))
+    condim, friction = _pair_contact(m0, g1, g2)
+    elliptic = condim > 1 and m0.opt.cone == mujoco.mjtCone.mjCONE_PYRAMIDAL
     for _ in range(3):  # the number of points the pair touches at sets the per-point law
         solref, solimp = kelvin_voigt_solref(ke / points, be / points, ahat)
+        values = {"solref": solref, "solimp": solimp, "condim": condim, "friction": friction,
+                  "solreffriction": friction_solref(solref, FRICTION_DAMPING / points, ahat)}
         m = _test_model(copy.deepcopy(m0), spec.copy() if spec is not None else None,
-                        g1, g2, (geom1, geom2), solref, solimp, dt)
+                        g1, g2, (geom1, geom2), values, dt, elliptic)
         rows, seen = _press(m, g1, g2, ke / points, be / points, ahat)
         if seen == points:
             break
@@ -268,6 +302,8 @@ def solref_for(model: Any, geom1: str, geom2: str, ke: float, be: float,
         geom1=geom1, geom2=geom2, ke=ke, be=be,
         solref=(float(solref[0]), float(solref[1])),
         solimp=tuple(float(v) for v in solimp),  # type: ignore[arg-type]
+        solreffriction=values["solreffriction"], condim=condim,
+        friction=tuple(float(v) for v in friction), elliptic=elliptic,  # type: ignore[arg-type]
         timestep=dt, timestep_given=timestep is not None and dt != float(m0.opt.timestep),
         Ahat=ahat, contact_mass_kg=1 / ahat, contact_points=points,
         time_constant_s=time_constant(ke, be, ahat),
