@@ -12,7 +12,7 @@ from .output import check_out, emit
 NAME = "solref"
 SUMMARY = "solref/solimp making a MuJoCo contact f = ke*x + be*xdot, press-tested"
 EXAMPLE = "hyforce solref model.xml --geom1 ball --geom2 floor --ke 10 --be 0.3"
-FLAGS = {"solref.model": "MODEL", "solref.geom1": "--geom1", "solref.geom2": "--geom2",
+FLAGS = {"solref.geom1": "--geom1", "solref.geom2": "--geom2",
          "solref.ke": "--ke", "solref.be": "--be", "solref.timestep": "--timestep"}
 
 
