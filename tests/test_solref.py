@@ -1,6 +1,6 @@
 """``hyforce solref`` / ``hy.solref_for`` on MJCF models this project did not build: the
 solref/solimp the closed form gives (Ahat = 1/m of the bodies), the press test's identified
-ke, be (within 1e-3 relative), the pasted snippet, the JSON keys and the refusals."""
+ke, be (within 1e-4 relative; measured <= 1e-5), the pasted snippet, the JSON keys and the refusals."""
 
 from __future__ import annotations
 
@@ -68,7 +68,7 @@ def test_press_identifies_ke_be(tmp_path: Path, name: str, ke: float) -> None:
     assert r.solref[1] == pytest.approx(-be * 1e3 / points * (1 - D) * r.Ahat, rel=1e-12)
     assert r.solimp == (D, D, 0.001, 0.5, 2.0)
     assert r.samples > 500
-    assert abs(r.ke_error) < 1e-3 and abs(r.be_error) < 1e-3, (r.ke_error, r.be_error)
+    assert abs(r.ke_error) < 1e-4 and abs(r.be_error) < 1e-4, (r.ke_error, r.be_error)  # ~1e-5
     assert r.ke_identified == pytest.approx(ke * (1 + r.ke_error), rel=1e-12)
     assert r.condim == 3 and r.elliptic  # the geoms' friction on a pyramidal model: elliptic
 

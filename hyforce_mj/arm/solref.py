@@ -214,7 +214,10 @@ def _normal(m: mujoco.MjModel, d: mujoco.MjData, g1: int, g2: int) -> np.ndarray
 def _press(m: mujoco.MjModel, g1: int, g2: int, ke: float, be: float,
            ahat: float) -> tuple[np.ndarray, int]:
     """Rows (pen [mm], rate [mm/s], f [N]) of every contact point of every step, and the
-    most frequent number of contact points while pressed."""
+    most frequent number of contact points while pressed. The push on geom1's body (geom2's if
+    geom1's is fixed) is ``f0 (1 + 0.3 sin(w1 t) + 0.3 sin(w2 t))`` along the normal, f0 =
+    0.2 mm * ke, w2 half the slower of sqrt(ke Ahat) and ke/be, w1 = w2/3.7; rows start two
+    periods of w2 after the first touch (the impact) and need f > 0 and pen > 0 (unilateral)."""
     d = mujoco.MjData(m)
     mujoco.mj_forward(m, d)
     b1, b2 = int(m.geom_bodyid[g1]), int(m.geom_bodyid[g2])
@@ -224,7 +227,9 @@ def _press(m: mujoco.MjModel, g1: int, g2: int, ke: float, be: float,
     f0 = ke * 0.2  # N: 0.2 mm mean penetration
     w2 = 0.5 * min(math.sqrt(stiffness_to_si(ke) * ahat), ke / be if be > 0 else math.inf)
     w1 = w2 / 3.7
-    steps = min(MAX_STEPS, round((0.05 + 3 * 2 * math.pi / w1) / dt))
+    settle = 2 * 2 * math.pi / w2  # s after the first touch not fitted (the impact)
+    steps = min(MAX_STEPS, round((0.05 + settle + 3 * 2 * math.pi / w1) / dt))
+    touched = math.inf
     rows: list[tuple[float, float, float]] = []
     counts: list[int] = []
     out = np.zeros(6)
@@ -248,7 +253,8 @@ def _press(m: mujoco.MjModel, g1: int, g2: int, ke: float, be: float,
             rate = float(normal @ ((jac1 - jac2) @ qvel))  # geom[0] moving along n: deeper
             pen = -float(con.dist)
             c_n += 1
-            if out[0] > 0 and pen > 0:
+            touched = min(touched, t)
+            if out[0] > 0 and pen > 0 and t >= touched + settle:
                 rows.append((pen * 1e3, rate * 1e3, float(out[0])))
         if c_n:
             counts.append(c_n)
