@@ -293,8 +293,9 @@ def solref_for(model: Any, geom1: str, geom2: str, ke: float, be: float,
     elliptic = condim > 1 and m0.opt.cone == mujoco.mjtCone.mjCONE_PYRAMIDAL
     for _ in range(3):  # the number of points the pair touches at sets the per-point law
         solref, solimp = kelvin_voigt_solref(ke / points, be / points, ahat)
+        solreffriction = friction_solref(solref, FRICTION_DAMPING / points, ahat)
         values = {"solref": solref, "solimp": solimp, "condim": condim, "friction": friction,
-                  "solreffriction": friction_solref(solref, FRICTION_DAMPING / points, ahat)}
+                  "solreffriction": solreffriction}
         m = _test_model(copy.deepcopy(m0), spec.copy() if spec is not None else None,
                         g1, g2, (geom1, geom2), values, dt, elliptic)
         rows, seen = _press(m, g1, g2, ke / points, be / points, ahat)
@@ -308,7 +309,7 @@ def solref_for(model: Any, geom1: str, geom2: str, ke: float, be: float,
         geom1=geom1, geom2=geom2, ke=ke, be=be,
         solref=(float(solref[0]), float(solref[1])),
         solimp=tuple(float(v) for v in solimp),  # type: ignore[arg-type]
-        solreffriction=values["solreffriction"], condim=condim,
+        solreffriction=solreffriction, condim=condim,
         friction=tuple(float(v) for v in friction), elliptic=elliptic,  # type: ignore[arg-type]
         timestep=dt, timestep_given=timestep is not None and dt != float(m0.opt.timestep),
         Ahat=ahat, contact_mass_kg=1 / ahat, contact_points=points,
