@@ -96,7 +96,7 @@ class SolrefResult:
                "impratio> for firmer sticking;"] if self.condim > 1 else []),
             "put them on a <pair> (as above): solref on the geoms themselves is mixed by "
             "solmix and replaced by <option o_solref> when override is enabled "
-            "(and by MuJoCo 4.1+'s global contact options).",
+            "(checked on MuJoCo 4.0.1; newer releases' global contact options act alike).",
         ]
 
 
