@@ -96,7 +96,7 @@ class SolrefResult:
                "impratio> for firmer sticking;"] if self.condim > 1 else []),
             "put them on a <pair> (as above): solref on the geoms themselves is mixed by "
             "solmix and replaced by <option o_solref> when override is enabled "
-            "(checked on MuJoCo 4.0.1; newer releases' global contact options act alike).",
+            "(a pair's values are its own; checked on MuJoCo 4.0.1).",
         ]
 
 
