@@ -363,6 +363,25 @@ def test_without_out_nothing_is_written(sc, reference, tmp_path, monkeypatch):
     assert res.computed == 9
 
 
+def test_what_a_study_measured_is_said_where_it_is_not_the_truth(sc) -> None:
+    """describe_runs at the runs' period (sampled, the arm's period, the exact model) and
+    with_sensor: the JSON object always, the markdown line only where the controller saw
+    anything but the true state."""
+    from hyforce_mj.sim.sensing import describe_runs
+    from hyforce_mj.studies.lawset import with_sensor
+
+    noisy = sc.replace(noise={"force_std": 0.2, "sample_time": 1e-3}, sensor={"delay": 1})
+    d = describe_runs(noisy.noise, noisy.sensor, "reduced", 2.5e-3)
+    assert (d["sample_time"], d["stages"], d["ideal"]) == (1e-3, ["noise", "delay"], False)
+    assert describe_runs(sc.noise, sc.sensor, "arm", 2.5e-3)["sample_time"] == 2.5e-3
+    exact = describe_runs(sc.noise, sc.sensor, "reduced", 2.5e-3)
+    assert exact["sample_time"] == 0.0 and exact["ideal"]
+    assert with_sensor((None, "md\n", {"a": 1}), d) == (None, f"md\n\n{d['text']}.\n",
+                                                       {"a": 1, "sensor": d})
+    assert with_sensor((None, "md\n", {}), exact) == (None, "md\n", {"sensor": exact})
+
+
+@pytest.mark.slow
 def test_a_noisy_sweep_says_what_its_runs_measured(sc, tmp_path) -> None:
     """A sweep of a scenario with its own noise and [sensor] stages (its runs have them)
     records them: table.json's sensor equals the scenario's, table.md has the line."""
