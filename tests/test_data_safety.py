@@ -169,7 +169,25 @@ FILE_VERBS = {  # verb -> argv without --out (each writes one FILE)
 @pytest.mark.parametrize("verb", list(FILE_VERBS))
 def test_file_verbs_replace_only_their_own_file(verb: str, tmp_path: Path,
                                                 capsys: pytest.CaptureFixture[str]) -> None:
-    argv = FILE_VERBS[verb]
+    _file_verb(verb, FILE_VERBS[verb], tmp_path, capsys)
+
+
+BOX = """<mujoco><option timestep="0.001"/><worldbody>
+<geom name="floor" type="plane" size="1 1 0.1"/>
+<body name="b" pos="0 0 0.05"><freejoint/><geom name="cube" type="box" size="0.05 0.05 0.05"
+ mass="0.5"/></body></worldbody></mujoco>"""
+
+
+def test_solref_replaces_only_its_own_file(tmp_path: Path,
+                                           capsys: pytest.CaptureFixture[str]) -> None:
+    model = tmp_path / "box.xml"
+    model.write_text(BOX)
+    _file_verb("solref", ["solref", str(model), "--geom1", "cube", "--geom2", "floor",
+                          "--ke", "10", "--be", "0.3"], tmp_path, capsys)
+
+
+def _file_verb(verb: str, argv: list[str], tmp_path: Path,
+               capsys: pytest.CaptureFixture[str]) -> None:
     p = tmp_path / "paper"
     before = _user_folder(p)
     name = "out.mp4" if verb == "video" else "out.json"
