@@ -150,13 +150,8 @@ def from_dict(raw: dict[str, Any], name: str = "scenario", source_hash: str = ""
             notes.append(f"plant.contact: {plant.contact!r} runs as 'unilateral' on the arm "
                          "(MuJoCo's contact cannot pull)")
         plant = replace(plant, contact="unilateral")
-    if noise.noisy and noise.sample_time <= 0 and plant.kind == "reduced":
-        raise ScenarioError("noise.sample_time",
-                            "must be > 0 when a noise standard deviation is > 0")
     sensor = sensor_config_from_dict(raw.get("sensor", {}))
-    if sensor.active and noise.sample_time <= 0 and plant.kind == "reduced":
-        raise ScenarioError("noise.sample_time", "must be > 0 when a [sensor] stage is on "
-                                                 "(the pipeline works on samples)")
+    _check_sampled(noise, sensor, plant)
     if sensor.source == "wrist" and plant.kind != "arm":
         raise ScenarioError("sensor.source", "'wrist' needs plant.kind = 'arm' (the reduced "
                                              "model has no wrist)")
@@ -182,26 +177,41 @@ def from_dict(raw: dict[str, Any], name: str = "scenario", source_hash: str = ""
         ctrl, des, rob = _resolve_controller(ctrl, parts["environment"], plant)
     else:
         des, rob = None, None
-    period, where = noise.sample_time, "noise.sample_time"
-    if period <= 0 and arm is not None:
-        period, where = arm.control_period, "arm.control_period"
-    if period > 0:
-        # the TRUE surface: sampling stability is a property of the real closed loop
-        env = parts["environment"]
-        def rate(e: EnvironmentConfig) -> float | None:
-            return None if affine is None else affine.loop_rate(e.ke, e.be, plant.mass)
-
-        check_period(where, period, ctrl, env, plant.mass, rate(env))
-        if env.step is not None:  # and on the surface after the step
-            after = env.after()
-            check_period(where, period, ctrl, after, plant.mass, rate(after))
+    _check_periods(noise, arm, ctrl, parts["environment"], plant, affine)
     return Scenario(plant, parts["environment"], ctrl, parts["initial"], noise, parts["run"],
                     arm, des, name, source_hash, copy.deepcopy(raw_in), tuple(notes), rob, task,
                     sensor, affine)
 
 
-#: the controller keys the resolution fills in when the document does not give them
-_FILLED = ("kf", "x1d", "gamma1", "gamma2", "gamma", "design_ke", "design_be")
+def _check_sampled(noise: NoiseConfig, sensor: SensorConfig, plant: PlantConfig) -> None:
+    """Noise and [sensor] stages act on samples: the reduced model needs a sample_time."""
+    if noise.noisy and noise.sample_time <= 0 and plant.kind == "reduced":
+        raise ScenarioError("noise.sample_time",
+                            "must be > 0 when a noise standard deviation is > 0")
+    if sensor.active and noise.sample_time <= 0 and plant.kind == "reduced":
+        raise ScenarioError("noise.sample_time", "must be > 0 when a [sensor] stage is on "
+                                                 "(the pipeline works on samples)")
+
+
+def _check_periods(noise: NoiseConfig, arm: Any, ctrl: ControllerConfig,
+                   env: EnvironmentConfig, plant: PlantConfig,
+                   affine: AffineController | None) -> None:
+    """The sampled loop's period (noise.sample_time, else the arm's control period) against
+    the closed loop's fastest rate on the TRUE surface (sampling stability is a property of
+    the real closed loop), and on the surface after a step."""
+    period, where = noise.sample_time, "noise.sample_time"
+    if period <= 0 and arm is not None:
+        period, where = arm.control_period, "arm.control_period"
+    if period <= 0:
+        return
+
+    def rate(e: EnvironmentConfig) -> float | None:
+        return None if affine is None else affine.loop_rate(e.ke, e.be, plant.mass)
+
+    check_period(where, period, ctrl, env, plant.mass, rate(env))
+    if env.step is not None:
+        after = env.after()
+        check_period(where, period, ctrl, after, plant.mass, rate(after))
 
 
 def _raw_with(raw: dict[str, Any], sections: dict[str, dict[str, Any]]) -> dict[str, Any]:
@@ -266,18 +276,13 @@ def _replace(sc: Scenario, sections: dict[str, dict[str, Any]]) -> Scenario:
                                                        run.duration, ScenarioError))
     elif "step" not in raw_env and env.step is not None:
         env = replace(env, step=None)
-    if noise.noisy and noise.sample_time <= 0 and plant.kind == "reduced":
-        raise ScenarioError("noise.sample_time",
-                            "must be > 0 when a noise standard deviation is > 0")
-    if sc.sensor.active and noise.sample_time <= 0 and plant.kind == "reduced":
-        raise ScenarioError("noise.sample_time", "must be > 0 when a [sensor] stage is on "
-                                                 "(the pipeline works on samples)")
+    _check_sampled(noise, sc.sensor, plant)
     if sc.arm is not None and env.mu != sc.environment.mu:
         from .arm import check_friction
 
         check_friction(env.mu, sc.arm)
-    old_given, given = _given(sc.raw), _given(raw) if "controller" in sections else None
-    given = old_given if given is None else given
+    old_given = _given(sc.raw)
+    given = _given(raw) if "controller" in sections else old_given
     notes = [n for n in sc.notes if n not in set(unit_slips(sc.environment, old_given))]
     notes += unit_slips(env, given)
     ctrl, des, rob = sc.controller, sc.design, sc.robust
@@ -285,21 +290,12 @@ def _replace(sc: Scenario, sections: dict[str, dict[str, Any]]) -> Scenario:
                               != _design_inputs(old_given, sc.environment, sc.plant)):
         _check_design_keys(given, set(raw.get("controller", {})))
         ctrl, des, rob = _resolve_controller(given, env, plant)
-    period, where = noise.sample_time, "noise.sample_time"
-    if period <= 0 and sc.arm is not None:
-        period, where = sc.arm.control_period, "arm.control_period"
-    if period > 0 and (ctrl is not sc.controller or env != sc.environment or noise != sc.noise
-                       or plant != sc.plant):
-        def rate(e: EnvironmentConfig) -> float | None:
-            return None if sc.affine is None else sc.affine.loop_rate(e.ke, e.be, plant.mass)
-
-        check_period(where, period, ctrl, env, plant.mass, rate(env))
-        if env.step is not None:
-            after = env.after()
-            check_period(where, period, ctrl, after, plant.mass, rate(after))
+    if ctrl is not sc.controller or env != sc.environment or noise != sc.noise \
+            or plant != sc.plant:
+        _check_periods(noise, sc.arm, ctrl, env, plant, sc.affine)
     return replace(sc, plant=plant, environment=env, controller=ctrl,
-                               initial=new.get("initial", sc.initial), noise=noise, run=run,
-                               design=des, robust=rob, raw=raw, notes=tuple(notes))
+                   initial=new.get("initial", sc.initial), noise=noise, run=run,
+                   design=des, robust=rob, raw=raw, notes=tuple(notes))
 
 
 def _from_document(sc: Scenario, sections: dict[str, dict[str, Any]]) -> Scenario:
