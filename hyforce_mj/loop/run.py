@@ -11,7 +11,7 @@ The run is resolved once before it starts (:mod:`hyforce_mj.loop.resolve`).
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, fields, replace
 from functools import cached_property
 from pathlib import Path
 from typing import Any
@@ -141,8 +141,7 @@ class LoopOptions:
 #: run()'s keywords from before LoopOptions, still taken (scripts written for 0.1 keep
 #: working): the LoopOptions fields, ``max_rows``/``max_steps`` (raise one limit) and
 #: ``plant_kind`` (the former name of ``plant``)
-_LEGACY = {"progress", "observer", "stop", "limits", "announce", "max_rows", "max_steps",
-           "plant_kind"}
+_LEGACY = {f.name for f in fields(LoopOptions)} | {"max_rows", "max_steps", "plant_kind"}
 
 
 def run(scenario: Scenario | str | Path, plant: str | None = None,
@@ -172,8 +171,8 @@ def run(scenario: Scenario | str | Path, plant: str | None = None,
     if unknown:
         raise TypeError(f"run() got unexpected keyword argument(s) {', '.join(sorted(unknown))}")
     opts = loop or LoopOptions()
-    fields_given = {k: legacy[k] for k in ("progress", "observer", "stop", "limits", "announce")
-                    if legacy.get(k) is not None}
+    fields_given = {f.name: legacy[f.name] for f in fields(LoopOptions)
+                    if legacy.get(f.name) is not None}
     if fields_given:
         opts = replace(opts, **fields_given)
     sc, kind = for_plant(as_scenario(scenario), plant if plant is not None
