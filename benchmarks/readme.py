@@ -16,6 +16,8 @@ text around the markers is left as it is). Parts (``--only``; default: all, in t
     mc_arm         noise Monte Carlo on the arm (sigma 0.5, 2 N; 4 runs)
     calibration    press-test identification, Panda and UR5, ke 1 ... 500 N/mm
     compare        arm against the reduced model, the shipped arm-comparable scenarios
+    engines        the reduced model, the MuJoCo arm and the Drake arm side by side
+                   (hyforce engines arm_nominal arm_tilted arm_ke200 discontinuous_bounce arm_noisy)
     scenarios      the shipped scenarios' headline numbers (every scenarios/*.toml)
     figures        docs/img: fig7, fig8, fig9, timeseries (+ sweep.png from table1's table.csv)
     video_frame    docs/img/video_frame.png: a frame of the arm_nominal film (pretty preset)
@@ -64,6 +66,9 @@ CAL_BE = 0.3
 COMPARE = (("arm_nominal", 3.0), ("arm_soft", 3.0), ("fig8_ke25", 3.0), ("arm_stiff", 3.0),
            ("arm_very_stiff", 3.0), ("arm_tilted", 3.0), ("arm_ur5", 3.0),
            ("discontinuous_bounce", 4.5), ("arm_natural_mass", 3.0))
+#: (scenario, duration [s]) of the engines page (hyforce engines ... --duration D)
+ENGINES = (("arm_nominal", 3.0), ("arm_tilted", 3.0), ("arm_ke200", 3.0),
+           ("discontinuous_bounce", 4.5), ("arm_noisy", 3.0))
 #: the shipped scenarios of the headline table and what each one is
 SCENARIOS = (
     ("paper_nominal", "the paper's nominal case (Fig. 7), reduced"),
@@ -80,6 +85,7 @@ SCENARIOS = (
     ("arm_soft", "ke = 5 N/mm on the Panda"),
     ("arm_stiff", "ke = 50 N/mm on the Panda"),
     ("arm_very_stiff", "ke = 500 N/mm on the Panda"),
+    ("arm_ke200", "ke = 200 N/mm on the Panda (the engines page's stiff case)"),
     ("arm_tilted", "plate tilted 30 degrees"),
     ("arm_noisy", "sigma = 0.5 N force noise on the arm"),
     ("arm_ur5", "the UR5 through the same code path"),
@@ -239,6 +245,16 @@ def part_compare(ctx: Context) -> str:
     for name, dur in _bar(COMPARE, "compare", ctx.progress):
         md.append(compare_row(name, dur))
     return "\n".join(md) + "\n"
+
+
+def part_engines(ctx: Context) -> str:
+    """``hyforce engines scenarios/NAME.toml --duration D`` for each case of ENGINES, on every
+    installed engine."""
+    from hyforce_mj.scenario import SHIPPED, load
+    from hyforce_mj.studies.engines import engines, markdown
+
+    return "\n".join(markdown(engines(load(SHIPPED / f"{name}.toml"), duration=dur))
+                     for name, dur in _bar(ENGINES, "engines", ctx.progress))
 
 
 def headline(name: str) -> str:
@@ -514,7 +530,8 @@ def part_robust(ctx: Context) -> str:
 
 PARTS: dict[str, Callable[[Context], str]] = {
     "table1": part_table1, "table1_arm": part_table1_arm, "mc": part_mc, "mc_arm": part_mc_arm,
-    "calibration": part_calibration, "compare": part_compare, "scenarios": part_scenarios,
+    "calibration": part_calibration, "compare": part_compare, "engines": part_engines,
+    "scenarios": part_scenarios,
     "figures": part_figures, "video_frame": part_video_frame, "bench": part_bench,
     "laws": part_laws, "laws_noise": part_laws_noise, "laws_arm": part_laws_arm,
     "basin": part_basin, "basin_arm": part_basin_arm, "slide": part_slide,

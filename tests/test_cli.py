@@ -27,7 +27,7 @@ def test_bare_and_version_print_the_verbs(capsys: pytest.CaptureFixture[str]) ->
     lines = ver.out.splitlines()
     assert lines[0].startswith(f"hyforce {hy.__version__}: ")
     listed = [ln.split()[0] for ln in lines if ln.startswith("  ")]
-    assert listed == NAMES == ["design", "run", "compare", "calibrate", "solref", "setup", "sweep",
+    assert listed == NAMES == ["design", "run", "compare", "engines", "calibrate", "solref", "setup", "sweep",
                                "montecarlo", "basin", "slide", "video", "figures", "plot", "laws"]
     for v in VERBS:  # one line each, the verb's summary
         assert f"  {v.NAME:<10}  {v.SUMMARY}" in lines

@@ -175,6 +175,7 @@ HEADLINES = {
     "arm_soft": _arm(5e-3),
     "arm_stiff": _arm(2e-3),
     "arm_very_stiff": _very_stiff,
+    "arm_ke200": _very_stiff,  # kf = 2: slow too (the engines page's stiff case)
     "arm_tilted": _arm(5e-3),
     "arm_ur5": _arm(5e-3),
     "arm_noisy": _arm(0.05, noisy=True),
