@@ -92,3 +92,12 @@ def set_plate_contact(world: World, ke: float, be: float,
         m.pair_margin[0] = 0.0
         m.pair_gap[0] = 0.0
     return solref, solimp
+
+
+def set_surface_contact(world: World, ke: float, be: float,
+                        friction_damping: float = 2e-4) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`set_plate_contact` for the whole contact set: with ``k`` contact points (the flat
+    tool pressed flat, ``world.shape.n_contacts``; 1 for a sphere tool) each row gets
+    ``ke/k, be/k``, so that the set's total normal force is ``ke*x1 + be*x2``."""
+    k = world.shape.n_contacts if world.shape is not None else 1
+    return set_plate_contact(world, ke / k, be / k, friction_damping)

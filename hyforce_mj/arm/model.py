@@ -32,6 +32,7 @@ import mujoco
 import numpy as np
 import pinocchio as pin
 
+from hyforce_mj.arm import surfaces
 from hyforce_mj.scenario.arm import ArmConfig
 from hyforce_mj.units import mm_to_m
 
@@ -87,6 +88,9 @@ class World:
     mu: float = 0.0  #: Coulomb friction of the tip/plate contact (0: frictionless, condim 1)
     wrist_site: int = -1  #: MuJoCo site of the wrist force sensor (-1: none)
     wrist_body: int = -1  #: the body under it (the tool is its subtree)
+    #: the tool/surface geometry when it is not today's sphere on a plane (arm.surfaces);
+    #: then ``tip_radius`` is the tool's face offset (the flat tool: half its thickness)
+    shape: surfaces.Surface | None = None
 
     @property
     def plate_normal(self) -> np.ndarray:
@@ -99,11 +103,7 @@ class World:
 
 def plate_rotation(normal: np.ndarray) -> np.ndarray:
     """Deterministic frame (t1, t2, n) for a unit normal n (t1 = x for n = z)."""
-    n = np.asarray(normal, dtype=float) / np.linalg.norm(normal)
-    a = np.array([0.0, 1.0, 0.0]) if abs(n[1]) < 0.9 else np.array([1.0, 0.0, 0.0])
-    t1 = np.cross(a, n)
-    t1 /= np.linalg.norm(t1)
-    return np.column_stack([t1, np.cross(n, t1), n])
+    return surfaces.frame(normal)
 
 
 def _loader(robot: str):
@@ -155,18 +155,8 @@ def mj_spec(config: ArmConfig, mu: float = 0.0, wrist: bool = False) -> mujoco.M
         g.contype = 0
         g.conaffinity = 0
         g.rgba = [0.75, 0.75, 0.78, 1.0]
-    r = mm_to_m(config.tip_radius)
-    spec.body(TIP).add_geom(name="tip", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[r, 0, 0],
-                            rgba=[0.85, 0.2, 0.15, 1.0], contype=1 if mu == 0 else 0,
-                            conaffinity=0, condim=1)
-    rot = plate_rotation(np.asarray(config.plate_normal))
-    p = np.array([mm_to_m(v) for v in config.plate_point])
-    centre = p - rot[:, 2] * PLATE_HALF_SIZE[2]
-    quat = np.zeros(4)
-    mujoco.mju_mat2Quat(quat, rot.flatten())
-    spec.worldbody.add_geom(name="plate", type=mujoco.mjtGeom.mjGEOM_BOX,
-                            size=list(PLATE_HALF_SIZE), pos=centre.tolist(), quat=quat.tolist(),
-                            rgba=[0.35, 0.45, 0.6, 1.0], contype=0, conaffinity=1, condim=1)
+    surfaces.add_tool(spec.body(TIP), config, 1 if mu == 0 else 0)
+    surfaces.add_surface(spec.worldbody, config, PLATE_HALF_SIZE)
     if mu > 0:
         # solref/solimp/solreffriction are set with the calibration (arm.contact)
         spec.add_pair(name="tip_plate", geomname1="tip", geomname2="plate", condim=3,
@@ -208,9 +198,10 @@ def build_world(config: ArmConfig, mu: float = 0.0, wrist: bool = False) -> Worl
         q_lower=pm.lowerPositionLimit.copy(), q_upper=pm.upperPositionLimit.copy(),
         tau_limit=pm.effortLimit.copy(), q_home=np.array(spec.home),
         plate_point=np.array([mm_to_m(v) for v in config.plate_point]), plate_rotation=rot,
-        tip_radius=mm_to_m(config.tip_radius), mu=float(mu),
+        tip_radius=mm_to_m(config.tool_offset), mu=float(mu),
         wrist_site=m.site("wrist").id if wrist else -1,
-        wrist_body=m.body(spec.wrist).id if wrist else -1)
+        wrist_body=m.body(spec.wrist).id if wrist else -1,
+        shape=surfaces.make_surface(config, PLATE_HALF_SIZE) if config.shaped_contact else None)
 
 
 def write_mjcf(config: ArmConfig, path: str) -> None:

@@ -24,10 +24,11 @@ import mujoco
 import numpy as np
 import pinocchio as pin
 
-from hyforce_mj.arm.contact import set_plate_contact
+from hyforce_mj.arm.contact import set_surface_contact
 from hyforce_mj.arm.loop import InnerLoop, make_loop
 from hyforce_mj.arm.model import World, build_world
 from hyforce_mj.arm.osc import OSC
+from hyforce_mj.arm.shapes import ShapeOSC
 from hyforce_mj.errors import InputError, RunError, ScenarioError
 from hyforce_mj.scenario.arm import ArmConfig, check_friction
 from hyforce_mj.scenario.task import Motion, TaskConfig
@@ -120,9 +121,11 @@ class ArmPlant:
                                        f", got {val}")
         if not (math.isfinite(x1) and math.isfinite(x2)):
             raise InputError("initial.x1", f"initial state must be finite, got ({x1}, {x2})")
-        if x1 >= 0.9 * config.tip_radius:
+        if x1 >= 0.9 * config.tool_offset:
             raise InputError("initial.x1", f"initial penetration {x1} mm exceeds 0.9 * the tip "
-                                           f"radius ({config.tip_radius} mm)")
+                                           f"radius ({config.tool_offset} mm)" if config.tool ==
+                             "sphere" else f"initial penetration {x1} mm exceeds 0.9 * the flat "
+                                           f"tool's half thickness ({config.tool_offset} mm)")
         check_friction(mu, config)
         warn_untested()
         self.config = config
@@ -133,7 +136,7 @@ class ArmPlant:
                                          wrist_force=self.wrist_force if wrist else None,
                                          metrics=self.metrics, task_summary=self.task_summary)
         self.world = w = build_world(config, mu, wrist)
-        set_plate_contact(w, ke, be, config.friction_damping)
+        set_surface_contact(w, ke, be, config.friction_damping)
         #: contact.SurfaceStep or None: the plate's solref changes at its time (see step)
         self.surface_step = surface_step
         m, d = w.mj_model, w.mj_data
@@ -150,7 +153,7 @@ class ArmPlant:
             raise ScenarioError("initial.x1",
                                 f"the {config.robot} cannot start {-x1:g} mm from the plate: "
                                 f"reachable starts with the tool along -n are x1 in "
-                                f"[{lo:.4g}, {0.9 * config.tip_radius:g}) mm")
+                                f"[{lo:.4g}, {0.9 * config.tool_offset:g}) mm")
         jac = pin.computeFrameJacobian(w.pin_model, w.pin_data, q, w.tip_frame,
                                        pin.LOCAL_WORLD_ALIGNED)
         twist = np.concatenate([-w.plate_normal * mm_to_m(x2), np.zeros(3)])
@@ -158,7 +161,8 @@ class ArmPlant:
         d.qvel[:] = np.linalg.pinv(jac) @ twist
         mujoco.mj_step1(m, d)
         shaped_kg = mass_to_si(mass)
-        self.osc = OSC(w, config, shaped_kg)
+        self.osc = OSC(w, config, shaped_kg) if w.shape is None else \
+            ShapeOSC(w, config, shaped_kg)
         self.osc.prepare()
         self.osc.set_reference()
         self.natural_mass_kg = self.osc.natural_mass()
@@ -357,7 +361,7 @@ class ArmPlant:
         (:func:`set_plate_contact`), then the contact rows of the current state are rebuilt
         (``mj_step1`` at the same state) and the inner loop resynced (both loops read MuJoCo's
         efc_aref and efc_R each physics step: nothing else caches the surface)."""
-        set_plate_contact(self.world, ke, be, self.config.friction_damping)
+        set_surface_contact(self.world, ke, be, self.config.friction_damping)
         self.ke, self.be, self.surface_step = ke, be, None
         mujoco.mj_step1(self.world.mj_model, self.world.mj_data)
         self.resync()
@@ -385,6 +389,19 @@ class ArmPlant:
             raise RunError(f"arm diverged at t={self.world.mj_data.time:.6f} s, physics step "
                            f"{steps}: x1={m_to_mm(x1)} mm, x2={m_to_mm(x2)} mm/s")
 
+    def _shape_metrics(self) -> dict[str, Any]:
+        """The flat tool's and curved surfaces' keys (none for the sphere on a plane)."""
+        shape = self.world.shape
+        if shape is None:
+            return {}
+        out: dict[str, Any] = {"tool": shape.tool, "surface": shape.kind,
+                               "contact_points": shape.n_contacts,
+                               "inner_loop_reason": getattr(self.loop, "reason", "")}
+        if shape.tool == "flat":
+            assert isinstance(self.osc, ShapeOSC)
+            out["max_face_tilt_deg"] = math.degrees(self.osc.tilt)
+        return out
+
     def metrics(self) -> dict[str, Any]:
         """Inner-loop quality: drifts, torque use, saturation, apparent masses, force check."""
         c = self.loop.counters()
@@ -401,4 +418,4 @@ class ArmPlant:
             "plant_mass": self.mass,
             "max_force_prediction_error_n": c.f_err,
             "inner_loop": self.inner_loop,
-        } | ({"mu": self.mu, "max_friction_prediction_error_n": c.ft_err} if self.mu > 0 else {})
+        } | self._shape_metrics() | ({"mu": self.mu, "max_friction_prediction_error_n": c.ft_err} if self.mu > 0 else {})

@@ -79,6 +79,14 @@ class ArmMetrics:
     max_friction_prediction_error_n: float | None = None
     #: with a [task] only: the sliding study's block (hyforce_mj.arm.sliding)
     sliding: dict[str, Any] | None = None
+    #: the flat tool or a curved surface only (arm.shapes): the tool, the surface, the
+    #: contact points of the calibrated set, why the Python inner loop ("" if asked for)
+    tool: str | None = None
+    surface: str | None = None
+    contact_points: int | None = None
+    inner_loop_reason: str | None = None
+    #: the flat tool only: largest angle between its face normal and the surface normal [deg]
+    max_face_tilt_deg: float | None = None
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> ArmMetrics:
@@ -104,7 +112,8 @@ class ArmMetrics:
         return d
 
 
-_OPTIONAL = {"mu", "max_friction_prediction_error_n", "sliding"}  #: keys only some arm runs have
+_OPTIONAL = {"mu", "max_friction_prediction_error_n", "sliding", "tool", "surface",
+             "contact_points", "inner_loop_reason", "max_face_tilt_deg"}  #: keys only some arm runs have
 
 
 @dataclass(frozen=True, slots=True)

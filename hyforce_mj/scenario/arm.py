@@ -26,7 +26,24 @@ friction_damping            2e-4               N*s/mm     damping b_t of the pla
                                                           (environment.mu > 0; see arm.contact)
 impratio                    1e4                -          MuJoCo's friction-to-normal impedance
                                                           ratio (environment.mu > 0)
+tool                        "sphere"           -          "sphere" (radius tip_radius) or "flat":
+                                                          a disc of tool_radius, 10 mm thick, face
+                                                          normal to the tool axis
+tool_radius                 10                 mm         flat tool only: the disc's radius
+surface                     "plane"            -          "plane", "sphere" or "cylinder"; convex,
+                                                          touching plate_position with outward
+                                                          normal plate_normal there
+surface_radius              (required)         mm         sphere / cylinder only: its radius
+surface_axis                t2 of plate_normal -          cylinder only: axis direction, must be
+                                                          perpendicular to plate_normal
 ==========================  =================  =========  ==========================================
+
+Curved surfaces: the sphere's centre is ``plate_position - surface_radius * plate_normal``, the
+cylinder's axis passes through that point along ``surface_axis`` (default: the second tangent
+t2 of ``arm.model.plate_rotation``, y for n = z, so a ``[task]`` path with ``direction_deg = 0``
+runs across it). The switch and the force act along the current contact normal
+(:mod:`hyforce_mj.arm.shapes`). The flat tool and the curved surfaces run frictionless
+(``environment.mu = 0``) on the Python inner loop; the flat tool needs ``inertia = "shaped"``.
 """
 
 from __future__ import annotations
@@ -40,6 +57,10 @@ from hyforce_mj.errors import ScenarioError
 
 ROBOT_NAMES: tuple[str, ...] = ("panda", "ur5")
 INERTIA_MODES: tuple[str, ...] = ("shaped", "natural")
+TOOLS: tuple[str, ...] = ("sphere", "flat")
+SURFACES: tuple[str, ...] = ("plane", "sphere", "cylinder")
+FLAT_TOOL_RADIUS = 10.0  #: default radius of the flat tool [mm]
+FLAT_TOOL_THICKNESS = 10.0  #: thickness of the flat tool's disc [mm] (its face: 5 mm off the tip)
 #: plate surface point [mm] used when ``plate_position`` is not given (reachable, tool down)
 DEFAULT_PLATE_POSITION: dict[str, tuple[float, float, float]] = {
     "panda": (450.0, 0.0, 300.0),
@@ -64,6 +85,11 @@ class ArmConfig:
     posture_damping: float = 10.0
     friction_damping: float = 2e-4
     impratio: float = 1e4
+    tool: str = "sphere"
+    tool_radius: float = FLAT_TOOL_RADIUS
+    surface: str = "plane"
+    surface_radius: float | None = None
+    surface_axis: tuple[float, float, float] | None = None
 
     def __post_init__(self) -> None:
         _validate(self, "arm")
@@ -74,6 +100,17 @@ class ArmConfig:
         if self.plate_position is not None:
             return self.plate_position
         return DEFAULT_PLATE_POSITION[self.robot]
+
+    @property
+    def tool_offset(self) -> float:
+        """Distance [mm] from the tip frame (the sphere's centre; the disc's centre) to the
+        tool's contact face along the tool axis."""
+        return self.tip_radius if self.tool == "sphere" else 0.5 * FLAT_TOOL_THICKNESS
+
+    @property
+    def shaped_contact(self) -> bool:
+        """Whether the tool or the surface is not today's sphere on a plane."""
+        return self.tool != "sphere" or self.surface != "plane"
 
     @property
     def substeps(self) -> int:
@@ -132,6 +169,58 @@ def _validate(c: ArmConfig, prefix: str) -> None:
         _finite(prefix, name, getattr(c, name), 0.0, 1e6, open_lo=False)
     _finite(prefix, "friction_damping", c.friction_damping, 0.0, 1e3)
     _finite(prefix, "impratio", c.impratio, 1.0, 1e8, open_lo=False)
+    _validate_shapes(c, prefix)
+
+
+def _validate_shapes(c: ArmConfig, prefix: str) -> None:
+    """The tool and surface keys (see the module docstring)."""
+    for key, valid in (("tool", TOOLS), ("surface", SURFACES)):
+        v = getattr(c, key)
+        if v not in valid:
+            raise ScenarioError(f"{prefix}.{key}", f"unknown {key} {v!r}; valid: {', '.join(valid)}")
+    if c.tool == "sphere" and c.tool_radius != FLAT_TOOL_RADIUS:
+        raise ScenarioError(f"{prefix}.tool_radius", "only with tool = 'flat' (the sphere's "
+                                                      "radius is tip_radius)")
+    if c.tool == "flat":
+        if c.tip_radius != 20.0:  # the sphere's default: tip_radius was given
+            raise ScenarioError(f"{prefix}.tip_radius", "only with tool = 'sphere' (the flat "
+                                                        "tool's radius is tool_radius)")
+        _finite(prefix, "tool_radius", c.tool_radius, 0.0, 200.0)
+        if c.inertia != "shaped":
+            raise ScenarioError(f"{prefix}.inertia", "the flat tool needs inertia = 'shaped' "
+                                                     "(its several contact rows are predicted "
+                                                     "for the shaped inner loop only)")
+    if c.surface == "plane":
+        for key in ("surface_radius", "surface_axis"):
+            if getattr(c, key) is not None:
+                raise ScenarioError(f"{prefix}.{key}", "only with surface = 'sphere' or "
+                                                       "'cylinder'")
+        return
+    if c.surface_radius is None:
+        raise ScenarioError(f"{prefix}.surface_radius", f"required with surface = {c.surface!r}")
+    r = _finite(prefix, "surface_radius", c.surface_radius, 0.0, 1e4)
+    object.__setattr__(c, "surface_radius", r)
+    if c.tool == "flat" and c.tool_radius >= r:
+        raise ScenarioError(f"{prefix}.tool_radius", f"{c.tool_radius:g} mm is too large for "
+                                                     f"the {c.surface} of radius {r:g} mm (must "
+                                                     "be smaller than surface_radius)")
+    if c.surface == "sphere":
+        if c.surface_axis is not None:
+            raise ScenarioError(f"{prefix}.surface_axis", "only with surface = 'cylinder'")
+        return
+    if c.surface_axis is None:
+        return  # the default axis, t2 of the plate frame (arm.shapes)
+    a = _vec3(prefix, "surface_axis", c.surface_axis)
+    norm = math.sqrt(sum(v * v for v in a))
+    if norm < 1e-9:
+        raise ScenarioError(f"{prefix}.surface_axis", "must be a non-zero vector")
+    a = tuple(v / norm for v in a)
+    cos = abs(sum(x * y for x, y in zip(a, c.plate_normal, strict=True)))
+    if cos > 1e-6:
+        raise ScenarioError(f"{prefix}.surface_axis", f"must be perpendicular to plate_normal "
+                                                      f"(angle {math.degrees(math.acos(min(cos, 1.0))):.4g}"
+                                                      " deg from it)")
+    object.__setattr__(c, "surface_axis", a)
 
 
 def arm_config_from_dict(d: dict[str, Any], prefix: str = "arm") -> ArmConfig:
@@ -145,7 +234,7 @@ def arm_config_from_dict(d: dict[str, Any], prefix: str = "arm") -> ArmConfig:
             hint = f"; did you mean {near[0]!r}?" if near else f"; valid: {', '.join(valid)}"
             raise ScenarioError(f"{prefix}.{key}", f"unknown key{hint}")
     kw = dict(d)
-    for key in ("robot", "inertia"):
+    for key in ("robot", "inertia", "tool", "surface"):
         if key in kw and not isinstance(kw[key], str):
             raise ScenarioError(f"{prefix}.{key}", f"expected a string, got {kw[key]!r}")
     tilt = kw.pop("plate_tilt_deg", None)
@@ -158,7 +247,13 @@ def arm_config_from_dict(d: dict[str, Any], prefix: str = "arm") -> ArmConfig:
                     open_lo=False)
         a = _finite(prefix, "plate_tilt_azimuth_deg", 0.0 if azim is None else azim)
         kw["plate_normal"] = tilted_normal(t, a)
-    for key in ("plate_position", "plate_normal"):
+    if kw.get("tool") == "flat" and "tip_radius" in kw:
+        raise ScenarioError(f"{prefix}.tip_radius", "only with tool = 'sphere' (the flat tool's "
+                                                    "radius is tool_radius)")
+    if kw.get("tool", "sphere") == "sphere" and "tool_radius" in kw:
+        raise ScenarioError(f"{prefix}.tool_radius", "only with tool = 'flat' (the sphere's "
+                                                     "radius is tip_radius)")
+    for key in ("plate_position", "plate_normal", "surface_axis"):
         if key in kw:
             kw[key] = _vec3(prefix, key, kw[key])
     cfg = ArmConfig.__new__(ArmConfig)
@@ -179,6 +274,9 @@ def check_friction(mu: float, config: ArmConfig, field: str = "environment.mu") 
         raise ScenarioError(field, f"must be finite and >= 0, got {mu!r}")
     if mu == 0.0:
         return
+    if config.shaped_contact:
+        raise ScenarioError(field, f"friction (mu = {mu:g} > 0) needs arm.tool = 'sphere' and "
+                                   "arm.surface = 'plane' (the other shapes run frictionless)")
     import mujoco  # (its smallest friction; a constant)
 
     if not mujoco.mjMINMU <= mu <= MAX_MU:
