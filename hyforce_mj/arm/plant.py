@@ -183,8 +183,10 @@ class ArmPlant:
         self.loop: InnerLoop = make_loop(w, self.osc, self._np_min, inner_loop)
         self.inner_loop = self.loop.name
         #: the tangential task (None without a [task] section) and its per-period log
+        wrap = w.shape.wrapper(self.osc.p_ref) if w.shape is not None and w.shape.curved \
+            else None
         self.motion = None if task is None else Motion(task, self.osc.p_ref, w.plate_rotation,
-                                                       config.hold_damping)
+                                                       config.hold_damping, wrap)
         self._log: array[float] | None = None  # 10 doubles per control period (80 B)
         if self.motion is not None:
             self._log = array("d")

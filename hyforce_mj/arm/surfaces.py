@@ -22,6 +22,7 @@ axis, Q_t the projection on the tangent directions that turn the normal).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import mujoco
@@ -85,6 +86,37 @@ class Surface:
             v = v - self.axis * float(self.axis @ v)
         vn = float(n @ v)
         return (float(v @ v) - vn * vn) / math.sqrt(float(d @ d))
+
+
+    def wrapper(self, p_hold: np.ndarray) -> Callable[[np.ndarray], np.ndarray]:
+        """The map of a ``[task]`` path (points of the tangent plane at p_hold, ``(n, 3)``
+        [m]) onto the surface concentric with this one through p_hold, preserving lengths:
+        sphere ``c + rho (cos(s/rho) n_h + sin(s/rho) d/s)`` (d the displacement, s = |d|);
+        cylinder ``c_h + alpha a + rho (cos(beta/rho) n_h + sin(beta/rho) b)`` (d = alpha a +
+        beta b, b = a x n_h): geodesics for lines. rho = distance of p_hold to the centre or
+        the axis, n_h its direction."""
+        assert self.centre is not None
+        hold = np.array(p_hold, dtype=float)
+        axis = self.axis
+        c = self.centre if axis is None else self.centre + axis * float(axis @ (hold - self.centre))
+        h = hold - c
+        rho = float(np.linalg.norm(h))
+        nh = h / rho
+
+        def wrap(x: np.ndarray) -> np.ndarray:
+            d = np.atleast_2d(x) - hold
+            d = d - np.outer(d @ nh, nh)
+            if axis is None:
+                s = np.linalg.norm(d, axis=1)
+                safe = np.where(s > 0.0, s, 1.0)
+                return c + rho * (np.outer(np.cos(s / rho), nh)
+                                  + (np.sin(s / rho) / safe)[:, None] * d)
+            b = np.cross(axis, nh)
+            al, be = d @ axis, d @ b
+            return c + np.outer(al, axis) + rho * (np.outer(np.cos(be / rho), nh)
+                                                   + np.outer(np.sin(be / rho), b))
+
+        return wrap
 
 
 def surface_axis(config: ArmConfig) -> np.ndarray:

@@ -166,12 +166,18 @@ class Motion:
 
     ``p_hold`` [m] is the held tip position (the path's start), ``rotation`` the plate frame
     (t1, t2, n), ``dh`` [1/s] the held directions' damping (the feed-forward is
-    ``a_ref + dh v_ref``).
+    ``a_ref + dh v_ref``). ``wrap`` (curved surfaces, ``arm.surfaces.Surface.wrapper``) maps
+    points of the tangent plane at p_hold, ``(n, 3)`` [m], onto the surface through p_hold,
+    preserving lengths along the path; the reference is then the wrapped path, its velocity
+    and acceleration the central differences of the wrapped positions over ``WRAP_STEP`` s.
     """
 
+    WRAP_STEP = 1e-4  #: s, the central-difference step of a wrapped path's v_ref, a_ref
+
     def __init__(self, cfg: TaskConfig, p_hold: np.ndarray, rotation: np.ndarray,
-                 dh: float) -> None:
+                 dh: float, wrap: Any = None) -> None:
         self.cfg = cfg
+        self.wrap = wrap
         self.p_hold = np.array(p_hold, dtype=float)
         self.tangent = np.ascontiguousarray(rotation[:, :2])  #: (t1, t2) columns
         n = rotation[:, 2]
@@ -215,6 +221,14 @@ class Motion:
             out = np.zeros((t.size, 9))
             out[:, :3] = self.p_hold
             return out
+        if self.wrap is not None:
+            h = self.WRAP_STEP
+            pm, p0, pp = (self.wrap(self._planar(t + k * h)[:, :3]) for k in (-1.0, 0.0, 1.0))
+            return np.hstack([p0, (pp - pm) / (2 * h), (pp - 2 * p0 + pm) / (h * h)])
+        return self._planar(t)
+
+    def _planar(self, t: np.ndarray) -> np.ndarray:
+        """:meth:`reference` in the tangent plane at p_hold (active)."""
         assert self.t0 is not None
         s, sd, sdd = ramp_profile(t - self.t0, self.v, self.cfg.ramp, self.length)
         if self.cfg.path == "line":

@@ -105,8 +105,9 @@ def reduced_camera() -> mujoco.MjvCamera:
 
 
 def arm_render_model(config: Any) -> mujoco.MjModel:
-    """The arm scene of ``arm.model.mj_spec`` plus floor, skybox and a plate pedestal (visual
-    only, no joints: qpos is the plant's)."""
+    """The arm scene of ``arm.model.mj_spec`` (the tool and surface MuJoCo has: sphere or flat
+    tool; plate box, sphere or cylinder, all named ``plate``) plus floor, skybox and a pedestal
+    under the surface (visual only, no joints: qpos is the plant's)."""
     from ..arm.model import PLATE_HALF_SIZE, mj_spec
 
     spec = mj_spec(config)
@@ -121,7 +122,11 @@ def arm_render_model(config: Any) -> mujoco.MjModel:
                 contype=0, conaffinity=0)
     p = np.asarray(config.plate_point, dtype=float) * mm_to_m(1.0)
     n = np.asarray(config.plate_normal, dtype=float)
-    top = float((p - n * 2 * PLATE_HALF_SIZE[2])[2])
+    if getattr(config, "surface", "plane") == "plane":
+        top = float((p - n * 2 * PLATE_HALF_SIZE[2])[2])
+    else:  # a sphere or cylinder surface (arm.surfaces): its lowest point, axis horizontal
+        r = float(config.surface_radius) * mm_to_m(1.0)
+        top = float((p - n * r)[2]) - r
     if top > 0.05:
         wb.add_geom(name="pedestal", type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.06, 0.06, top / 2],
                     pos=[p[0], p[1], top / 2], rgba=[0.3, 0.3, 0.33, 1], contype=0, conaffinity=0)
