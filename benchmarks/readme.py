@@ -102,6 +102,11 @@ SCENARIOS = (
     ("arm_slide_v50_mu0p5", "slides 100 mm down the 30-degree plate at 50 mm/s, mu = 0.5"),
     ("arm_slide_circle", "draws a 40 mm-radius circle on the 30-degree plate at 30 mm/s, "
                          "mu = 0.5"),
+    ("arm_flat_tool", "the nominal case with a flat tool (10 mm-radius disc, 4 contact points)"),
+    ("arm_sphere_surface", "the nominal case on a 100 mm-radius sphere, 30 degrees off its pole"),
+    ("arm_cylinder_surface", "the nominal case on a 60 mm-radius cylinder"),
+    ("arm_cylinder_slide", "slides 40 mm across the 60 mm-radius cylinder at 20 mm/s: the "
+                           "normal turns 28 degrees"),
 )
 #: hyforce laws --laws ...: the six laws of the comparison
 LAWS6 = ("hybrid", "discontinuous", "threshold", "impedance", "guarded", "spott")

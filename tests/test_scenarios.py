@@ -156,6 +156,21 @@ def _spott(s: dict) -> None:
     assert abs(s["final_force"] - 5.0) <= 0.3 and s["final_mode"] == 1
 
 
+def _flat_tool(s: dict) -> None:
+    """The flat tool: four contact points, the face held flat (arm.shapes)."""
+    _arm(5e-3)(s)
+    assert s["contact_points"] == 4 and s["max_face_tilt_deg"] < 1e-4
+    assert s["max_force_prediction_error_n"] < 1e-9
+
+
+def _shape_slide(s: dict) -> None:
+    """Across the cylinder: the normal force within 1 mN of fd while the normal turns."""
+    _arm(1e-4, drift=0.1)(s)
+    sl = s["sliding"]
+    assert sl["moving_complete"] and sl["false_releases"] == 0
+    assert sl["force_band_max_n"] < 1e-3 and s["max_force_prediction_error_n"] < 1e-9
+
+
 HEADLINES = {
     "paper_nominal": _nominal,
     "affine_hybrid": _nominal,  # Hc written as data
@@ -189,6 +204,10 @@ HEADLINES = {
     "arm_slide_static": _static_press,
     "surface_step": _surface_step,
     "arm_wrist_sensor": _wrist,
+    "arm_flat_tool": _flat_tool,
+    "arm_sphere_surface": _arm(5e-3),
+    "arm_cylinder_surface": _arm(5e-3),
+    "arm_cylinder_slide": _shape_slide,
 }
 
 

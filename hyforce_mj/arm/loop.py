@@ -128,20 +128,9 @@ class PythonLoop:
 def make_loop(world: World, osc: OSC, np_min: float, which: str | None = None) -> InnerLoop:
     """The inner loop: ``which`` = "native" (compiled, or :class:`NativeUnavailable`),
     "python", or None (per ``HYFORCE_NATIVE``: auto = native if it builds and self-checks,
-    else the Python loop with one warning). The flat tool and curved surfaces
-    (``world.shape``) run :class:`hyforce_mj.arm.shapes.ShapesLoop`; "native" (or
-    ``HYFORCE_NATIVE=1``) is refused for them."""
+    else the Python loop with one warning)."""
     from hyforce_mj.arm import native
 
-    if world.shape is not None:  # the flat tool, curved surfaces: the Python loop only
-        from hyforce_mj.arm.shapes import NATIVE_REASON, ShapeOSC, ShapesLoop
-
-        if which == "native" or (which is None and native.mode() == "1"):
-            raise native.NativeUnavailable(f"{NATIVE_REASON} (arm.tool = {world.shape.tool!r}, "
-                                           f"arm.surface = {world.shape.kind!r})")
-        assert isinstance(osc, ShapeOSC)
-        reason = "" if which == "python" else NATIVE_REASON
-        return ShapesLoop(world, osc, np_min, reason)
     if which == "python":
         return PythonLoop(world, osc, np_min)
     if which == "native":

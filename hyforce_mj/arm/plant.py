@@ -25,10 +25,10 @@ import numpy as np
 import pinocchio as pin
 
 from hyforce_mj.arm.contact import set_surface_contact
-from hyforce_mj.arm.loop import InnerLoop, make_loop
+from hyforce_mj.arm.loop import InnerLoop
 from hyforce_mj.arm.model import World, build_world
 from hyforce_mj.arm.osc import OSC
-from hyforce_mj.arm.shapes import ShapeOSC
+from hyforce_mj.arm.shapes import ShapeOSC, make_loop
 from hyforce_mj.errors import InputError, RunError, ScenarioError
 from hyforce_mj.scenario.arm import ArmConfig, check_friction
 from hyforce_mj.scenario.task import Motion, TaskConfig
@@ -122,10 +122,9 @@ class ArmPlant:
         if not (math.isfinite(x1) and math.isfinite(x2)):
             raise InputError("initial.x1", f"initial state must be finite, got ({x1}, {x2})")
         if x1 >= 0.9 * config.tool_offset:
-            raise InputError("initial.x1", f"initial penetration {x1} mm exceeds 0.9 * the tip "
-                                           f"radius ({config.tool_offset} mm)" if config.tool ==
-                             "sphere" else f"initial penetration {x1} mm exceeds 0.9 * the flat "
-                                           f"tool's half thickness ({config.tool_offset} mm)")
+            what = "tip radius" if config.tool == "sphere" else "flat tool's half thickness"
+            raise InputError("initial.x1", f"initial penetration {x1} mm exceeds 0.9 * the {what} "
+                                           f"({config.tool_offset} mm)")
         check_friction(mu, config)
         warn_untested()
         self.config = config
@@ -420,4 +419,5 @@ class ArmPlant:
             "plant_mass": self.mass,
             "max_force_prediction_error_n": c.f_err,
             "inner_loop": self.inner_loop,
-        } | self._shape_metrics() | ({"mu": self.mu, "max_friction_prediction_error_n": c.ft_err} if self.mu > 0 else {})
+        } | self._shape_metrics() | ({"mu": self.mu, "max_friction_prediction_error_n": c.ft_err}
+                                     if self.mu > 0 else {})

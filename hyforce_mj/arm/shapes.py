@@ -34,14 +34,18 @@ import math
 import mujoco
 import numpy as np
 
+from hyforce_mj.arm.inner import InnerLoop
 from hyforce_mj.arm.loop import PythonLoop
+from hyforce_mj.arm.loop import make_loop as make_plate_loop
 from hyforce_mj.arm.model import World
+from hyforce_mj.arm.native import NativeUnavailable, mode
+from hyforce_mj.arm.native.step import SHAPES_REASON
 from hyforce_mj.arm.osc import OSC
 from hyforce_mj.arm.surfaces import Surface
 from hyforce_mj.scenario.arm import ArmConfig
 
 #: why these shapes run the Python loop (the compiled step implements the sphere on a plane)
-NATIVE_REASON = "the compiled step implements the sphere tool on a plane only"
+NATIVE_REASON = SHAPES_REASON
 
 
 def contact_set_force(w: np.ndarray, gu: np.ndarray, r: np.ndarray, c: np.ndarray
@@ -223,3 +227,16 @@ class ShapesLoop(PythonLoop):
             if not (x1 <= bound and math.isfinite(x1) and math.isfinite(x2)):
                 return 1
         return 0
+
+
+def make_loop(world: World, osc: OSC, np_min: float, which: str | None = None) -> InnerLoop:
+    """:func:`hyforce_mj.arm.loop.make_loop` for any scene: the flat tool and the curved
+    surfaces (``world.shape``) run :class:`ShapesLoop` (reason: :data:`NATIVE_REASON`);
+    "native", or ``HYFORCE_NATIVE=1``, is refused for them (NativeUnavailable)."""
+    if world.shape is None:
+        return make_plate_loop(world, osc, np_min, which)
+    if which == "native" or (which is None and mode() == "1"):
+        raise NativeUnavailable(f"{NATIVE_REASON} (arm.tool = {world.shape.tool!r}, "
+                                f"arm.surface = {world.shape.kind!r})")
+    assert isinstance(osc, ShapeOSC)
+    return ShapesLoop(world, osc, np_min, "" if which == "python" else NATIVE_REASON)

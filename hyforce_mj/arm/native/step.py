@@ -89,6 +89,10 @@ def _capture(lib: ctypes.CDLL, model: mujoco.MjModel, data: mujoco.MjData) -> No
             lib.hy_capture_end()
 
 
+#: why the flat tool and the curved surfaces (``World.shape``) run the Python loop
+SHAPES_REASON = "the compiled step implements the sphere tool on a plane only"
+
+
 class NativeStep:
     """The compiled step bound to one arm world and OSC (after ``OSC.set_reference``); an
     :class:`hyforce_mj.arm.loop.InnerLoop`.
@@ -100,6 +104,10 @@ class NativeStep:
     name = "native"
 
     def __init__(self, world: Any, osc: Any, np_min: float) -> None:
+        shape = getattr(world, "shape", None)
+        if shape is not None:  # hystep.cpp: one contact row, the plate's fixed normal
+            raise NativeUnavailable(f"{SHAPES_REASON} (arm.tool = {shape.tool!r}, "
+                                    f"arm.surface = {shape.kind!r})")
         lib = load()
         pm = world.pin_model
         nj = pm.njoints - 1
