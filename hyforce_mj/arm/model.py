@@ -19,6 +19,10 @@ the one contact instead: condim 3 (normal + 2 tangential rows, elliptic cone), f
 and its own friction-row reference (``solreffriction``, see :mod:`hyforce_mj.arm.contact`).
 Joint armature/damping/frictionloss are 0, so M(q), C(q,v)v + g(q) and the tip Jacobian agree
 with Pinocchio to ~1e-15 (``tests/test_arm_parity.py``).
+``arm.tool = "flat"`` makes the tip geom a cylinder (the flat tool), ``arm.surface = "sphere" |
+"cylinder"`` the plate geom a sphere or cylinder (still named ``plate``); then
+``World.shape`` holds the geometry (:mod:`hyforce_mj.arm.surfaces`) and ``World.tip_radius``
+is the tool's face offset.
 """
 
 from __future__ import annotations
