@@ -209,18 +209,18 @@ def _validate_shapes(c: ArmConfig, prefix: str) -> None:
             raise ScenarioError(f"{prefix}.surface_axis", "only with surface = 'cylinder'")
         return
     if c.surface_axis is None:
-        return  # the default axis, t2 of the plate frame (arm.shapes)
+        return  # the default axis, t2 of the plate frame (arm.surfaces)
     a = _vec3(prefix, "surface_axis", c.surface_axis)
     norm = math.sqrt(sum(v * v for v in a))
     if norm < 1e-9:
         raise ScenarioError(f"{prefix}.surface_axis", "must be a non-zero vector")
-    a = tuple(v / norm for v in a)
-    cos = abs(sum(x * y for x, y in zip(a, c.plate_normal, strict=True)))
+    unit = (a[0] / norm, a[1] / norm, a[2] / norm)
+    cos = abs(sum(x * y for x, y in zip(unit, c.plate_normal, strict=True)))
     if cos > 1e-6:
+        deg = math.degrees(math.acos(min(cos, 1.0)))
         raise ScenarioError(f"{prefix}.surface_axis", f"must be perpendicular to plate_normal "
-                                                      f"(angle {math.degrees(math.acos(min(cos, 1.0))):.4g}"
-                                                      " deg from it)")
-    object.__setattr__(c, "surface_axis", a)
+                                                      f"(it is at {deg:.4g} deg to it, not 90)")
+    object.__setattr__(c, "surface_axis", unit)
 
 
 def arm_config_from_dict(d: dict[str, Any], prefix: str = "arm") -> ArmConfig:
