@@ -7,6 +7,7 @@ force_err_rel within 1 % of fd/ke), the press test (identified ke of the contact
 
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 
@@ -18,6 +19,7 @@ from hyforce_mj.arm.native import NativeUnavailable
 from hyforce_mj.arm.plant import ArmPlant
 from hyforce_mj.arm.shapes import NATIVE_REASON, contact_set_force
 from hyforce_mj.arm.surfaces import contact_set_size, make_surface
+from hyforce_mj.cli import main
 from hyforce_mj.errors import ScenarioError
 from hyforce_mj.loop.run import LoopOptions, run
 from hyforce_mj.scenario import from_dict, load
@@ -229,12 +231,17 @@ def test_shapes_follow_the_reduced_model(name: str) -> None:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize(("ke", "be"), [(10.0, 0.3), (500.0, 2.0)])
-def test_flat_tool_set_calibration(ke: float, be: float) -> None:
-    """Press test of the flat tool: the set's identified ke (total normal force over the
-    face's penetration) within 1 % (measured 1.4e-4 at ke 10, 6e-6 at 500)."""
-    c = calibrate("panda", ke, be, config=ArmConfig(tool="flat"))
-    assert abs(c.ke_error) < 1e-3 and abs(c.be_error) < 1e-3, (c.ke_error, c.be_error)
+def test_flat_tool_set_calibration(capsys: pytest.CaptureFixture[str]) -> None:
+    """Press test of the flat tool: the set's identified ke (total normal force of its four
+    points over the face's penetration) within 1 % (measured -1.4e-4 at ke 10 through
+    ``hyforce calibrate --tool flat``, -6.4e-6 at ke 500)."""
+    assert main(["calibrate", "--ke", "10", "--be", "0.3", "--tool", "flat", "--json"]) == 0
+    c = json.loads(capsys.readouterr().out)
+    assert c["contact_points"] == 4
+    assert abs(c["ke_error"]) < 1e-3 and abs(c["be_error"]) < 1e-3, c
+    c500 = calibrate("panda", 500.0, 2.0, config=ArmConfig(tool="flat"))
+    assert c500.contact_points == 4
+    assert abs(c500.ke_error) < 1e-4 and abs(c500.be_error) < 1e-4, (c500.ke_error, c500.be_error)
 
 
 @pytest.mark.slow

@@ -42,6 +42,9 @@ class Calibration:
     #: has f = (a_ref - a0)/(A + R): with the shaped OSC this is KV + x1''/R, i.e. an added
     #: tip mass m_a = d/((1-d) Ahat) (2.35 g on the Panda): the 2-parameter fit's residual
     accel_term_kg: float
+    #: contact points of the tool's set (the flat tool: 4 on the plate, each ke/k, be/k; the
+    #: fit is of their total normal force against the face's penetration)
+    contact_points: int = 1
 
 
 def calibrate(robot: str, ke: float, be: float, timestep: float | None = None,
@@ -108,5 +111,6 @@ def calibrate(robot: str, ke: float, be: float, timestep: float | None = None,
         residual_rms_n=float(np.sqrt(np.mean(res ** 2))),
         force_range_n=(float(rows[:, 2].min()), float(rows[:, 2].max())),
         pen_rate_range_mm_s=(float(rows[:, 1].min()), float(rows[:, 1].max())),
-        accel_term_kg=float(mass_to_si(ma)))
+        accel_term_kg=float(mass_to_si(ma)),
+        contact_points=plant.world.shape.n_contacts if plant.world.shape is not None else 1)
 

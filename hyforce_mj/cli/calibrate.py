@@ -13,7 +13,8 @@ NAME = "calibrate"
 SUMMARY = "press test: identify the plate's ke, be on the arm"
 EXAMPLE = "hyforce calibrate --ke 10 --be 0.3 --robot ur5"
 LIMITS = ("--max-rows", "--max-steps")
-FLAGS = {"calibrate.robot": "--robot", "arm.timestep": "--timestep"} | limit_flags(*LIMITS)
+FLAGS = {"calibrate.robot": "--robot", "arm.timestep": "--timestep", "arm.tool": "--tool",
+         "arm.tool_radius": "--tool-radius"} | limit_flags(*LIMITS)
 
 
 def add_parser(sub: Any) -> argparse.ArgumentParser:
@@ -25,6 +26,11 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     p.add_argument("--robot", default="panda", help="panda | ur5")
     p.add_argument("--timestep", type=number("timestep", positive=True), default=None,
                    help="MuJoCo timestep [s] (default: the [arm] default, 2.5e-4)")
+    p.add_argument("--tool", default="sphere",
+                   help="sphere | flat: the flat tool (a disc, several contact points) is "
+                        "calibrated as a set (each point ke/k, be/k)")
+    p.add_argument("--tool-radius", type=number("tool_radius", positive=True), default=None,
+                   help="the flat tool's radius [mm] (default 10)")
     json_options(p, "result")
     limit_options(p, *LIMITS)
     p.set_defaults(func=cmd)
@@ -35,9 +41,19 @@ def cmd(a: argparse.Namespace) -> int:
     from ..arm.calibration import calibrate
 
     check_out(a.out, force=a.force)
-    cal = calibrate(a.robot, a.ke, a.be, timestep=a.timestep, limits=limits_of(a))
+    config = None
+    if a.tool != "sphere" or a.tool_radius is not None:
+        from ..scenario.arm import arm_config_from_dict
+
+        table: dict[str, Any] = {"tool": a.tool}
+        if a.tool_radius is not None:
+            table["tool_radius"] = a.tool_radius
+        config = arm_config_from_dict(table)
+    cal = calibrate(a.robot, a.ke, a.be, timestep=a.timestep, config=config,
+                    limits=limits_of(a))
     if not emit(asdict(cal), a.out, a.json, NAME, a.force):
-        print(f"press test on the {cal.robot}, timestep {cal.timestep:g} s, {cal.n_samples} samples")
+        print(f"press test on the {cal.robot}, timestep {cal.timestep:g} s, {cal.n_samples} samples"
+              + (f", {cal.contact_points} contact points" if cal.contact_points > 1 else ""))
         print(f"  ke: target {cal.ke_target:g} N/mm, identified {cal.ke_identified:.6g} "
               f"({100 * cal.ke_error:+.4f} %)")
         print(f"  be: target {cal.be_target:g} N*s/mm, identified {cal.be_identified:.6g} "
