@@ -1,7 +1,8 @@
 """The MuJoCo arm plant: Panda / UR5 from example-robot-data, one URDF for MuJoCo and Pinocchio.
 
 ``ArmPlant(ArmConfig(...), ke, be, mass, x1, x2)`` implements ``hyforce_mj.sim.plant.StepPlant``
-along the normal of a rigid plate touched by a spherical tool tip; ``calibrate`` identifies the
+along the normal of a rigid plate touched by a spherical tool tip (or a flat tool; a plate,
+sphere or cylinder surface: ``arm.surfaces``, ``arm.shapes``); ``calibrate`` identifies the
 plate's Kelvin-Voigt law from a press test. Importing this package imports mujoco and pinocchio.
 """
 
