@@ -22,8 +22,9 @@ radius          50           mm      circle radius; the circle turns counter-clo
 ==============  ===========  ======  ===================================================
 
 The path starts at the held tip position (the tip centre when the plant was built) and lies in
-the plate's tangent plane, so a tilted plate needs nothing else. The arc length ``s(t)`` of the
-path follows a quintic speed ramp ``s'(t) = v S(tau/T)``, ``S(x) = 10x^3 - 15x^4 + 6x^5``
+the plate's tangent plane, so a tilted plate needs nothing else; on a sphere or cylinder
+(``arm.surface``) it is wrapped onto the surface, lengths kept (a line becomes a geodesic).
+The arc length ``s(t)`` of the path follows a quintic speed ramp ``s'(t) = v S(tau/T)``, ``S(x) = 10x^3 - 15x^4 + 6x^5``
 (``s''`` continuous and 0 at both ends of each ramp), a cruise at ``v``, and the mirrored ramp
 down, ending at ``s = length`` at ``t0 + ramp + length/v``. The OSC's two tangential directions
 then track ``p_ref(t)``: ``a_hold = a_ref - kh (p - p_ref) - dh (p' - v_ref)``; orientation
@@ -42,6 +43,7 @@ from __future__ import annotations
 
 import difflib
 import math
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, fields
 from typing import Any
 
@@ -175,7 +177,7 @@ class Motion:
     WRAP_STEP = 1e-4  #: s, the central-difference step of a wrapped path's v_ref, a_ref
 
     def __init__(self, cfg: TaskConfig, p_hold: np.ndarray, rotation: np.ndarray,
-                 dh: float, wrap: Any = None) -> None:
+                 dh: float, wrap: Callable[[np.ndarray], np.ndarray] | None = None) -> None:
         self.cfg = cfg
         self.wrap = wrap
         self.p_hold = np.array(p_hold, dtype=float)
