@@ -24,8 +24,8 @@ radius          50           mm      circle radius; the circle turns counter-clo
 The path starts at the held tip position (the tip centre when the plant was built) and lies in
 the plate's tangent plane, so a tilted plate needs nothing else; on a sphere or cylinder
 (``arm.surface``) it is wrapped onto the surface, lengths kept (a line becomes a geodesic).
-The arc length ``s(t)`` of the path follows a quintic speed ramp ``s'(t) = v S(tau/T)``, ``S(x) = 10x^3 - 15x^4 + 6x^5``
-(``s''`` continuous and 0 at both ends of each ramp), a cruise at ``v``, and the mirrored ramp
+The arc length ``s(t)`` of the path follows a quintic speed ramp ``s'(t) = v S(tau/T)``,
+``S(x) = 10x^3 - 15x^4 + 6x^5`` (``s''`` continuous and 0 at both ends of each ramp), a cruise at ``v``, and the mirrored ramp
 down, ending at ``s = length`` at ``t0 + ramp + length/v``. The OSC's two tangential directions
 then track ``p_ref(t)``: ``a_hold = a_ref - kh (p - p_ref) - dh (p' - v_ref)``; orientation
 stays held. With ``path = "none"`` the tip is held (the static press); the window of the
