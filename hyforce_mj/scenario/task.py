@@ -23,14 +23,14 @@ radius          50           mm      circle radius; the circle turns counter-clo
 
 The path starts at the held tip position (the tip centre when the plant was built) and lies in
 the plate's tangent plane, so a tilted plate needs nothing else; on a sphere or cylinder
-(``arm.surface``) it is wrapped onto the surface, lengths kept (a line becomes a geodesic).
-The arc length ``s(t)`` of the path follows a quintic speed ramp ``s'(t) = v S(tau/T)``,
-``S(x) = 10x^3 - 15x^4 + 6x^5`` (``s''`` continuous and 0 at both ends of each ramp), a cruise at ``v``, and the mirrored ramp
-down, ending at ``s = length`` at ``t0 + ramp + length/v``. The OSC's two tangential directions
-then track ``p_ref(t)``: ``a_hold = a_ref - kh (p - p_ref) - dh (p' - v_ref)``; orientation
-stays held. With ``path = "none"`` the tip is held (the static press); the window of the
-metrics still starts per ``start``. Keys that a path does not use (e.g. ``radius`` of a line)
-are validated and ignored.
+(``arm.surface``) it is wrapped onto the surface, lengths kept (a line becomes a geodesic). The
+arc length ``s(t)`` of the path follows a quintic speed ramp ``s'(t) = v S(tau/T)``, ``S(x) =
+10x^3 - 15x^4 + 6x^5`` (``s''`` continuous and 0 at both ends of each ramp), a cruise at ``v``,
+and the mirrored ramp down, ending at ``s = length`` at ``t0 + ramp + length/v``. The OSC's two
+tangential directions then track ``p_ref(t)``: ``a_hold = a_ref - kh (p - p_ref) - dh (p' -
+v_ref)``; orientation stays held. With ``path = "none"`` the tip is held (the static press); the
+window of the metrics still starts per ``start``. Keys that a path does not use (e.g. ``radius``
+of a line) are validated and ignored.
 
 Why ``start = "switch"`` by default: the motion should start in force mode with the force loop
 settled, whatever the approach; a fixed time would start it before the switch for a slower
