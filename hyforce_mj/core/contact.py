@@ -7,6 +7,11 @@
 
 In the bilateral model the force may become negative (the surface pulls the tool) while
 ``x1 >= 0``; the unilateral model clips it at zero, which is what a physics engine does.
+
+Hunt-Crossley contact (``HuntCrossley``, ``[environment] model = "hunt_crossley"``): the
+damping scales with the penetration, always unilateral::
+
+    fc = max(0, ke*x1*(1 + dissipation*x2))   if x1 > 0, else 0   (dissipation [s/mm])
 """
 
 from __future__ import annotations
@@ -16,6 +21,9 @@ from typing import Literal
 
 ContactKind = Literal["bilateral", "unilateral"]
 CONTACT_KINDS: tuple[str, ...] = ("bilateral", "unilateral")
+#: ``[environment] model``: the contact laws a scenario may name ("hydroelastic": reserved for
+#: the Drake arm)
+CONTACT_MODELS: tuple[str, ...] = ("kelvin_voigt", "hunt_crossley", "hydroelastic")
 
 
 @dataclass(frozen=True, slots=True)
@@ -25,6 +33,28 @@ class KelvinVoigt:
     ke: float
     be: float
     kind: ContactKind = "bilateral"
+
+
+@dataclass(frozen=True, slots=True)
+class HuntCrossley:
+    """Hunt-Crossley surface (K. H. Hunt, F. R. E. Crossley, J. Appl. Mech. 42, 1975):
+    static stiffness ``ke`` [N/mm], ``dissipation`` [s/mm];
+    ``fc = max(0, ke*x1*(1 + dissipation*x2))`` for ``x1 > 0``, else 0 [N]."""
+
+    ke: float
+    dissipation: float
+
+    def force(self, x1: float, x2: float) -> float:
+        """The contact force [N] at penetration ``x1`` [mm], velocity ``x2`` [mm/s]."""
+        if not x1 > 0.0:
+            return 0.0
+        return max(0.0, self.ke * x1 * (1.0 + self.dissipation * x2))
+
+    def linearized_be(self, x1: float) -> float:
+        """``d fc / d x2`` at penetration ``x1`` [mm] (in contact): the Kelvin-Voigt damping
+        [N*s/mm] the surface has there, ``ke*dissipation*x1`` (at the force loop's equilibrium
+        ``x1 = fd/ke``: ``dissipation*fd``)."""
+        return self.ke * self.dissipation * max(x1, 0.0)
 
 
 

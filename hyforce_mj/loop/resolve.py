@@ -8,10 +8,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-from ..core.contact import KelvinVoigt
+from ..core.contact import HuntCrossley, KelvinVoigt
 from ..errors import InputError
+from ..reduced.hunt_crossley import HuntCrossleyPlant
 from ..reduced.plant import ReducedPlant
 from ..scenario import Scenario
+from ..scenario.contact_model import refuse_unsupported
 from ..sim.plant import StepPlant
 from ..sim.sensing import Sensor
 
@@ -54,6 +56,8 @@ def resolve(sc: Scenario, kind: str, controller: Any = None, period: float | Non
     """Resolve a run of ``sc`` on ``kind`` (after :func:`for_plant`). ``controller``: used
     as given (default: the scenario's law); ``period`` [s] forces the sampled loop;
     ``observed``: an observer watches every sample (the sampled loop too)."""
+    if kind == "reduced":
+        refuse_unsupported(sc.environment, "reduced")
     if sc.sensor.active and kind == "reduced" and not (period or sc.noise.sample_time > 0):
         raise InputError("noise.sample_time", "must be > 0 when a [sensor] stage is on")
     exact = controller is None or exact_capable(controller)
@@ -80,14 +84,27 @@ def make_plant(sc: Scenario, kind: str | None = None) -> tuple[StepPlant, float]
     if kind == "arm":
         from ..arm.plant import ArmPlant
 
+        refuse_unsupported(sc.environment, "mujoco")  # MuJoCo's contact is Kelvin-Voigt
         arm = ArmPlant(sc.arm, ke=sc.environment.ke, be=sc.environment.be, mass=sc.plant.mass,
                        x1=sc.initial.x1, x2=sc.initial.x2, mu=sc.environment.mu, task=sc.task,
                        wrist=sc.sensor.source == "wrist", tare=sc.sensor.tare,
                        surface_step=sc.environment.step)
         period = sc.noise.sample_time if sc.noise.sample_time > 0 else sc.arm.control_period
         return arm, period
+    refuse_unsupported(sc.environment, "reduced")
+    surface = sc.surface
+    if isinstance(surface, HuntCrossley):
+        hc = HuntCrossleyPlant(surface, sc.plant.mass, sc.initial.x1, sc.initial.x2,
+                               penetration_scale(sc))
+        return hc, sc.noise.sample_time
     plant = ReducedPlant(sc.env, sc.plant.mass, sc.initial.x1, sc.initial.x2, surface_step(sc))
     return plant, sc.noise.sample_time
+
+
+def penetration_scale(sc: Scenario) -> float:
+    """Scale of the largest penetration a sound run reaches [mm]: the larger of the
+    force-loop and set-point equilibria, fd/ke and x1d, and the start's magnitude."""
+    return max(sc.fd / sc.environment.ke, sc.x1d, abs(sc.initial.x1), 1e-6)
 
 
 def surface_step(sc: Scenario) -> tuple[float, KelvinVoigt] | None:

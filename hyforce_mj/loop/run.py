@@ -18,13 +18,23 @@ from typing import Any
 
 import numpy as np
 
+from ..core.contact import HuntCrossley
 from ..core.control import Controller, SampledController
 from ..reduced.events import simulate_exact
+from ..reduced.hunt_crossley import simulate_hc
 from ..scenario import Scenario, as_scenario
 from ..sim.budget import Estimate, Limits, estimate_run
 from ..sim.budget import limits as make_limits
 from ..sim.trajectory import ContactEvent, Jump, Metrics, Solution
-from .resolve import PLANTS, exact_capable, for_plant, make_plant, resolve, surface_step
+from .resolve import (
+    PLANTS,
+    exact_capable,
+    for_plant,
+    make_plant,
+    penetration_scale,
+    resolve,
+    surface_step,
+)
 from .sampled import Observer, Progress, Stop, _modes, run_sampled, sampled_update
 from .summary import ArmMetrics, Summary, summarize
 
@@ -120,7 +130,7 @@ class RunResult:
 def expected_penetration(sc: Scenario) -> float:
     """Scale of the largest penetration a sound run reaches [mm]: the larger of the
     force-loop and set-point equilibria, fd/ke and x1d, and the start's magnitude."""
-    return max(sc.fd / sc.environment.ke, sc.x1d, abs(sc.initial.x1), 1e-6)
+    return penetration_scale(sc)
 
 
 @dataclass(frozen=True)
@@ -186,10 +196,15 @@ def run(scenario: Scenario | str | Path, plant: str | None = None,
         opts.announce(est)
     r = resolve(sc, kind, controller, period, observed=opts.observer is not None)
     sc, ctrl = r.scenario, r.controller
-    if r.plant is None:
+    if r.plant is None and isinstance(sc.surface, HuntCrossley):  # not affine: integrated
+        sol = simulate_hc(ctrl, sc.surface, sc.plant.mass, sc.initial.x1, sc.initial.x2,
+                          sc.initial.q, sc.run.duration, sc.run.output_dt, sc.run.max_jumps,
+                          sc.run.chatter_dwell, opts.stop, penetration_scale(sc))
+    elif r.plant is None:
         sol = simulate_exact(ctrl, sc.env, sc.plant.mass, sc.initial.x1, sc.initial.x2,
                              sc.initial.q, sc.run.duration, sc.run.output_dt, sc.run.max_jumps,
                              sc.run.chatter_dwell, opts.stop, surface_step(sc))
+    if r.plant is None:
         if sol.termination in ("time", "stopped") and sol.trace.max_x1 > limit:  # tracked as rows arrive
             sol.termination = "diverged"
             sol.message = f"penetration passed {limit:.6g} mm"

@@ -14,10 +14,14 @@ SAMPLING_BOUND = 0.3  #: largest rate*dt accepted for a sampled (zero-order-hold
 
 def loop_rate(c: ControllerConfig, env: EnvironmentConfig, mass: float) -> float:
     """Fastest rate of the closed loop [1/s]: max of kf*be/m, sqrt(kf*ke/m) (force loop),
-    sqrt(kp + ke/m), kd + be/m (position loop in contact). ``env`` is the true surface (not
+    sqrt(kp + ke/m), kd + be/m (position loop in contact; Hunt-Crossley: be = ke*dissipation*
+    max(fd/ke, x1d), its damping there). ``env`` is the true surface (not
     the controller's belief design_ke, design_be): the sampled loop is stable or not on the
     plant it runs on."""
     ke, be = env.ke / mass, env.be / mass
+    if env.model == "hunt_crossley":  # its damping at the deepest penetration the loop holds
+        reach = max(float(c.fd or 0.0) / env.ke, float(c.x1d or 0.0))
+        be = env.ke * float(env.dissipation or 0.0) * reach / mass
     kf = float(c.kf)  # type: ignore[arg-type]
     return max(kf * be, math.sqrt(kf * ke), math.sqrt(c.kp + ke), c.kd + be)
 

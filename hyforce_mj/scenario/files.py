@@ -77,6 +77,11 @@ def to_dict(sc: Scenario) -> dict[str, Any]:
                     for f in fields(obj) if (v := getattr(obj, f.name)) is not None}
     if sc.controller.design != "robust":
         out["controller"].pop("certificate", None)
+    env = out["environment"]
+    if env.get("model") == "kelvin_voigt":
+        env.pop("model")  # the default, as before the key existed
+    elif env.get("model") == "hunt_crossley":
+        env.pop("be", None)  # not a Hunt-Crossley parameter (scenario.contact_model)
     if sc.affine is not None:  # only its own keys: the document reloads (from_dict) as it is
         out["controller"] = {k: v for k, v in out["controller"].items() if k in _AFFINE_KEYS}
         out["controller"].update(sc.affine.to_tables())

@@ -10,7 +10,7 @@ from dataclasses import dataclass, field, replace
 from typing import Any
 
 from ..core.affine import AffineController
-from ..core.contact import KelvinVoigt, surface_step_from_dict
+from ..core.contact import HuntCrossley, KelvinVoigt, surface_step_from_dict
 from ..core.control import (
     Discontinuous,
     ForceLaw,
@@ -24,6 +24,7 @@ from ..core.robust import RobustDesign
 from ..errors import ScenarioError
 from ..errors import suggest as _suggest
 from .checks import check_period, unit_slips
+from .contact_model import KV, check_contact_model
 from .controller import (
     _AFFINE_TABLES,
     _affine,
@@ -88,6 +89,15 @@ class Scenario:
     def env(self) -> KelvinVoigt:
         return KelvinVoigt(self.environment.ke, self.environment.be, self.plant.contact)  # type: ignore[arg-type]
 
+    @property
+    def surface(self) -> KelvinVoigt | HuntCrossley:
+        """The true surface's contact law: :attr:`env` (Kelvin-Voigt), or ``HuntCrossley``
+        when ``environment.model = "hunt_crossley"``."""
+        e = self.environment
+        if e.model == "hunt_crossley":
+            return HuntCrossley(e.ke, float(e.dissipation or 0.0))
+        return self.env
+
     def build_controller(self) -> SwitchedController | AffineController:
         """The controller object of the resolved gains (PD scaled by plant.mass); law =
         "affine": the ``AffineController`` of the scenario's tables."""
@@ -143,6 +153,9 @@ def from_dict(raw: dict[str, Any], name: str = "scenario", source_hash: str = ""
         parts["environment"] = env = replace(env, step=surface_step_from_dict(
             env.step, env.ke, env.be, parts["run"].duration, ScenarioError))
     notes: list[str] = []
+    plant, model_notes = check_contact_model(env, keys["environment"], plant, ctrl,
+                                             keys["controller"])
+    notes += model_notes
     if plant.kind == "arm":
         # MuJoCo's contact cannot pull: on the arm the law is unilateral whatever the file
         # says, so that a reduced scenario runs unchanged by switching plant.kind
@@ -252,6 +265,9 @@ def _replace(sc: Scenario, sections: dict[str, dict[str, Any]]) -> Scenario:
     if (set(sections) - typed or "kind" in sections.get("plant", {})
             or (sc.plant.kind == "arm" and "contact" in sections.get("plant", {}))
             or (sc.affine is not None and "controller" in sections)
+            or ((sc.environment.model != KV or {"model", "dissipation"}
+                 & set(sections.get("environment", {})))
+                and {"environment", "controller", "plant"} & set(sections))
             or any(not isinstance(v, dict) for v in sections.values())):
         return _from_document(sc, sections)
     raw = _raw_with(sc.raw, sections)

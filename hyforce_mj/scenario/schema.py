@@ -8,7 +8,7 @@ import math
 from dataclasses import dataclass, fields, replace
 from typing import Any
 
-from ..core.contact import CONTACT_KINDS, SurfaceStep
+from ..core.contact import CONTACT_KINDS, CONTACT_MODELS, SurfaceStep
 from ..core.control import (
     LAWS,
 )
@@ -31,6 +31,10 @@ class EnvironmentConfig:
     be: float = 0.3
     mu: float = 0.0  #: plate friction (arm only)
     step: SurfaceStep | None = None  #: the surface changes at step.t (contact.SurfaceStep)
+    #: the contact law: "kelvin_voigt" (ke, be) | "hunt_crossley" (ke, dissipation) |
+    #: "hydroelastic" (the Drake arm only); see scenario.contact_model
+    model: str = "kelvin_voigt"
+    dissipation: float | None = None  #: s/mm, Hunt-Crossley's (fc = ke*x1*(1 + d*x2))
 
     def after(self) -> EnvironmentConfig:
         """The surface after the step (itself without one)."""
@@ -88,6 +92,7 @@ SECTIONS: dict[str, type] = {
 _CHOICES = {
     ("plant", "kind"): ("reduced", "arm"),
     ("plant", "contact"): CONTACT_KINDS,
+    ("environment", "model"): CONTACT_MODELS,
     ("controller", "law"): (*LAWS, "affine"),
     ("controller", "design"): ("auto", "manual", "robust"),
     ("controller", "certificate"): CERTIFICATES,
@@ -107,7 +112,8 @@ _POSITIVE = {("plant", "mass"), ("environment", "ke"), ("environment", "be"),
 
 _NONNEG = {("noise", "force_std"), ("noise", "position_std"), ("noise", "velocity_std"),
            ("noise", "sample_time"), ("noise", "seed"), ("run", "chatter_dwell"), ("controller", "gamma1"),
-           ("controller", "gamma2"), ("controller", "gamma"), ("environment", "mu")}
+           ("controller", "gamma2"), ("controller", "gamma"), ("environment", "mu"),
+           ("environment", "dissipation")}
 
 
 def _check_value(sec: str, key: str, value: Any, default: Any) -> Any:
