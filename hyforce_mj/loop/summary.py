@@ -19,6 +19,7 @@ from dataclasses import dataclass, fields
 from typing import Any
 
 from ..core.affine import AffineController
+from ..core.contact import HuntCrossley
 from ..core.design import portrait
 from ..scenario import Scenario, to_dict
 from ..sim.trajectory import Metrics
@@ -42,8 +43,9 @@ def design_view(sc: Scenario) -> dict[str, Any]:
     env, rob = sc.environment, sc.robust
     # the level set drawn: the true plant's own P_f (with design = "robust" the ratio of the
     # certificate the robust design gives that plant)
-    p2 = c.p2 if rob is None else c.p1 / rob.plant_ratio(env.ke, env.be)
-    view = portrait(env.ke, env.be, sc.fd, c.kp, sc.x1d, float(g1), float(g2), c.p1, p2,
+    be = true_be(sc)
+    p2 = c.p2 if rob is None else c.p1 / rob.plant_ratio(env.ke, be)
+    view = portrait(env.ke, be, sc.fd, c.kp, sc.x1d, float(g1), float(g2), c.p1, p2,
                     sc.plant.mass)
     view.update(kp=c.kp, kd=c.kd, kf=c.kf, x1d=c.x1d, law=c.law, mode=c.design,
                 design_ke=c.design_ke, design_be=c.design_be)
@@ -54,8 +56,34 @@ def design_view(sc: Scenario) -> dict[str, Any]:
     if rob is not None:
         view.update(robust=rob.to_dict(), in_box=bool(
             rob.ke_range[0] <= env.ke <= rob.ke_range[1]
-            and rob.be_range[0] <= env.be <= rob.be_range[1]))
+            and rob.be_range[0] <= be <= rob.be_range[1]))
     return view
+
+
+def true_be(sc: Scenario) -> float:
+    """The true surface's Kelvin-Voigt damping [N*s/mm]: ``environment.be``; on a
+    Hunt-Crossley surface its damping at the force loop's equilibrium x1F = fd/ke,
+    ``dissipation*fd`` (``HuntCrossley.linearized_be``; if that is 0, the design's belief
+    ``design_be``, else ``environment.be``: the portrait needs a damping > 0)."""
+    surface = sc.surface
+    if isinstance(surface, HuntCrossley):
+        be = surface.linearized_be(sc.fd / surface.ke)
+        if be > 0.0:
+            return be
+        return sc.controller.design_be or sc.environment.be
+    return sc.environment.be
+
+
+def environment_view(sc: Scenario) -> dict[str, Any]:
+    """summary.json's ``environment``: ke, be and, beyond Kelvin-Voigt, the model and its
+    dissipation [s/mm] (Hunt-Crossley: ``be`` is its damping at x1F = fd/ke,
+    ``dissipation*fd``, 0 for an undamped spring)."""
+    env, surface = sc.environment, sc.surface
+    be = surface.linearized_be(sc.fd / env.ke) if isinstance(surface, HuntCrossley) else env.be
+    out: dict[str, Any] = {"ke": env.ke, "be": be}
+    if env.model != "kelvin_voigt":
+        out.update(model=env.model, dissipation=env.dissipation)
+    return out
 
 
 @dataclass(frozen=True, slots=True)
@@ -313,7 +341,7 @@ def summarize(metrics: Metrics, arm: ArmMetrics | None, sc: Scenario, plant: str
                    guards_never_fired=cov[1], law=law or sc.controller.law,
                    status="failed" if metrics.failed else "ok",
                    sample_time=sample_time, design=design_view(sc),
-                   environment={"ke": sc.environment.ke, "be": sc.environment.be},
+                   environment=environment_view(sc),
                    design_ke=sc.controller.design_ke, design_be=sc.controller.design_be,
                    surface_step=step_outcome(metrics, sc, contacts, jumps),
                    scenario_resolved=to_dict(sc), scenario_sha256=sc.source_hash,

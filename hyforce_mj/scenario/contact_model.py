@@ -6,7 +6,7 @@
 * ``"hunt_crossley"``: ``ke`` [N/mm], ``dissipation`` [s/mm] (required, >= 0; 0 is an
   undamped spring); ``fc = max(0, ke*x1*(1 + dissipation*x2))`` for ``x1 > 0``
   (``core.contact.HuntCrossley``), unilateral by definition: ``plant.contact`` runs as
-  "unilateral" (a note says so when the file says "bilateral"). ``be`` is refused: the
+  "unilateral" (a note says so when the file gives "bilateral"). ``be`` is refused: the
   surface has no Kelvin-Voigt damping; with ``design = "auto"`` the belief the design is made
   for is ``controller.design_be`` (required there). Runs on the reduced model (its own
   integrator, ``reduced.hunt_crossley``) and not on the MuJoCo arm (MuJoCo has no
@@ -31,7 +31,7 @@ SUPPORTED_BY = {KV: "the reduced model and the MuJoCo arm",
 
 
 def check_contact_model(env: EnvironmentConfig, env_keys: set[str], plant: PlantConfig,
-                        ctrl: ControllerConfig, ctrl_keys: set[str]
+                        ctrl: ControllerConfig, ctrl_keys: set[str], contact_given: bool = False
                         ) -> tuple[PlantConfig, list[str]]:
     """The cross-key checks of ``[environment] model`` (module docstring); returns the plant
     (contact unilateral under Hunt-Crossley) and the notes of what changed. Raises
@@ -66,11 +66,10 @@ def check_contact_model(env: EnvironmentConfig, env_keys: set[str], plant: Plant
                                                     "Hunt-Crossley surface: the design is made "
                                                     "for a Kelvin-Voigt belief (design_ke "
                                                     "defaults to environment.ke)")
-    if plant.contact != "unilateral":
+    if plant.contact != "unilateral" and contact_given:
         notes.append(f"plant.contact: {plant.contact!r} runs as 'unilateral' with "
                      "environment.model = 'hunt_crossley' (fc = max(0, ke*x1*(1 + d*x2)))")
-        plant = replace(plant, contact="unilateral")
-    return plant, notes
+    return replace(plant, contact="unilateral"), notes
 
 
 def refuse_unsupported(env: EnvironmentConfig, where: str) -> None:

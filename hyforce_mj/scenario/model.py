@@ -154,7 +154,7 @@ def from_dict(raw: dict[str, Any], name: str = "scenario", source_hash: str = ""
             env.step, env.ke, env.be, parts["run"].duration, ScenarioError))
     notes: list[str] = []
     plant, model_notes = check_contact_model(env, keys["environment"], plant, ctrl,
-                                             keys["controller"])
+                                             keys["controller"], "contact" in keys["plant"])
     notes += model_notes
     if plant.kind == "arm":
         # MuJoCo's contact cannot pull: on the arm the law is unilateral whatever the file
