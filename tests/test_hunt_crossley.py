@@ -322,6 +322,7 @@ def test_free_impact_obeys_the_closed_form_first_integral(d: float, vi: float) -
     imp, rel = sol.contacts[0], sol.contacts[1]
     assert imp.kind == "impact" and imp.x2 == pytest.approx(vi, rel=1e-12)
     assert rel.kind == "release" and rel.x2 == pytest.approx(vo, rel=1e-9)
+    assert HuntCrossley(ke, d).restitution(vi) == pytest.approx(-vo / vi, rel=1e-12)
     rows = sol.data[(sol.data[:, 0] > imp.t) & (sol.data[:, 0] < rel.t)]
     energy = m / d**2 * (d * rows[:, 3] - np.log1p(d * rows[:, 3])) + 0.5 * ke * rows[:, 2]**2
     assert np.max(np.abs(energy - m / d**2 * g(vi))) < 1e-9 * m / d**2 * g(vi)

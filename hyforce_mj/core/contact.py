@@ -16,6 +16,7 @@ damping scales with the penetration, always unilateral::
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Literal
 
@@ -49,6 +50,28 @@ class HuntCrossley:
         if not x1 > 0.0:
             return 0.0
         return max(0.0, self.ke * x1 * (1.0 + self.dissipation * x2))
+
+    def restitution(self, v_in: float) -> float:
+        """The coefficient of restitution ``e = -v_out/v_in`` of a free impact (no input) at
+        ``v_in`` [mm/s] > 0, from the first integral of ``m x'' = -ke x (1 + d x')``
+        (Marhefka & Orin, IEEE Trans. SMC-A 29(6), 1999): ``d v - ln(1 + d v)`` takes the
+        same value at entry and exit, the exit velocity lying in ``(-1/d, 0)``; independent
+        of the mass and of ``ke``; 1 for ``d = 0``. For small ``d v_in``,
+        ``e ~ 1 - (2/3) d v_in`` (Hunt & Crossley 1975)."""
+        d = self.dissipation
+        if d == 0.0 or v_in <= 0.0:
+            return 1.0
+        target = d * v_in - math.log1p(d * v_in)
+        lo, hi = -1.0 / d, 0.0  # g(v) = d v - ln(1 + d v) falls from +inf to 0 on (lo, hi)
+        for _ in range(200):
+            mid = 0.5 * (lo + hi)
+            if mid in (lo, hi):
+                break
+            if d * mid - math.log1p(d * mid) > target:
+                lo = mid
+            else:
+                hi = mid
+        return -0.5 * (lo + hi) / v_in
 
     def linearized_be(self, x1: float) -> float:
         """``d fc / d x2`` at penetration ``x1`` [mm] (in contact): the Kelvin-Voigt damping

@@ -82,9 +82,9 @@ def make_plant(sc: Scenario, kind: str | None = None) -> tuple[StepPlant, float]
     """The scenario's plant (or ``kind``) and its control period [s]."""
     kind = kind or sc.plant.kind
     if kind == "arm":
+        refuse_unsupported(sc.environment, "mujoco")  # MuJoCo's contact is Kelvin-Voigt
         from ..arm.plant import ArmPlant
 
-        refuse_unsupported(sc.environment, "mujoco")  # MuJoCo's contact is Kelvin-Voigt
         arm = ArmPlant(sc.arm, ke=sc.environment.ke, be=sc.environment.be, mass=sc.plant.mass,
                        x1=sc.initial.x1, x2=sc.initial.x2, mu=sc.environment.mu, task=sc.task,
                        wrist=sc.sensor.source == "wrist", tare=sc.sensor.tare,

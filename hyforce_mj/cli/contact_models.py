@@ -1,0 +1,56 @@
+"""``hyforce contact-models``: Kelvin-Voigt designs on Hunt-Crossley surfaces (reduced model)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import Any
+
+from .args import force_option, names, numbers, verb
+from .output import check_out
+
+NAME = "contact-models"
+SUMMARY = ("a Kelvin-Voigt design on Hunt-Crossley surfaces of the same ke across dissipation: "
+           "bounces, overshoot, switches, time into the band, Lemma 5.1's conditions")
+EXAMPLE = ("hyforce contact-models paper_nominal robust_box --dissipation 0,0.01,0.06,0.5 "
+           "--out results/contact_models")
+FLAGS = {"contact_models.out": "--out", "contact_models.dissipation": "--dissipation",
+         "contact_models.starts": "--starts", "contact_models.scenario": "SCENARIO"}
+STARTS = ("scenario", "v*", "3v*")  # (studies.contact_models.STARTS; the parser stays light)
+
+
+def add_parser(sub: Any) -> argparse.ArgumentParser:
+    p = verb(sub, NAME, SUMMARY, EXAMPLE)
+    p.add_argument("scenario", nargs="+",
+                   help="Kelvin-Voigt design scenarios (reduced, design auto or robust)")
+    p.add_argument("--dissipation", type=numbers("dissipation"), default=None,
+                   help="comma list of Hunt-Crossley dissipations [s/mm] (default "
+                        "0,0.01,0.03,0.06,0.1,0.2,0.5,1,2,5)")
+    p.add_argument("--starts", type=names("starts", STARTS), default=STARTS,
+                   help="comma list of starts: scenario (its [initial]), v* and 3v* (impact at "
+                        "the design's v*, at 3 v*); default all three")
+    p.add_argument("--out", default=None,
+                   help="output folder (contact_models.csv, .md, .json, .png)")
+    force_option(p)
+    p.add_argument("--json", action="store_true", help="print contact_models.json")
+    p.set_defaults(func=cmd)
+    return p
+
+
+def cmd(a: argparse.Namespace) -> int:
+    from ..io.results import dumps
+    from ..scenario import load
+    from ..studies.contact_models import FILES, ContactModelsParams, study, write
+
+    check_out(a.out, folder=True, force=a.force, names=FILES)  # before any work
+    params = (ContactModelsParams(starts=a.starts) if a.dissipation is None
+              else ContactModelsParams(a.dissipation, a.starts))
+    res = study([load(s) for s in a.scenario], params)
+    if a.out:
+        files = write(res, a.out, force=a.force)
+        print("contact-models: wrote " + ", ".join(str(f) for f in files), file=sys.stderr)
+    if a.json:
+        print(dumps(res.to_dict()))
+    else:
+        print(res.markdown, end="")
+    return 0
