@@ -29,6 +29,10 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     p.add_argument("--starts", type=names("starts", STARTS), default=STARTS,
                    help="comma list of starts: scenario (its [initial]), v* and 3v* (impact at "
                         "the design's v*, at 3 v*); default all three")
+    p.add_argument("--map", action="store_true",
+                   help="also a no-bounce map per contact model for each design (12 x 12 "
+                        "starts, x1_0 in [-5, 0] mm, x2_0 in [0, 20] mm/s; Kelvin-Voigt and "
+                        "Hunt-Crossley d = 0.01, 0.06, 0.5): contact_models_map.png")
     p.add_argument("--out", default=None,
                    help="output folder (contact_models.csv, .md, .json, .png)")
     force_option(p)
@@ -40,17 +44,20 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
 def cmd(a: argparse.Namespace) -> int:
     from ..io.results import dumps
     from ..scenario import load
-    from ..studies.contact_models import FILES, ContactModelsParams, study, write
+    from ..studies.contact_map import no_bounce_map
+    from ..studies.contact_models import FILES, MAP_FILE, ContactModelsParams, study, write
 
-    check_out(a.out, folder=True, force=a.force, names=FILES)  # before any work
+    check_out(a.out, folder=True, force=a.force, names=FILES + (MAP_FILE,))  # before any work
     params = (ContactModelsParams(starts=a.starts) if a.dissipation is None
               else ContactModelsParams(a.dissipation, a.starts))
-    res = study([load(s) for s in a.scenario], params)
+    scenarios = [load(s) for s in a.scenario]
+    res = study(scenarios, params)
+    maps = [no_bounce_map(sc) for sc in scenarios] if a.map else []
     if a.out:
-        files = write(res, a.out, force=a.force)
+        files = write(res, a.out, force=a.force, maps=maps)
         print("contact-models: wrote " + ", ".join(str(f) for f in files), file=sys.stderr)
     if a.json:
-        print(dumps(res.to_dict()))
+        print(dumps(res.to_dict() | ({"maps": [m.to_dict() for m in maps]} if maps else {})))
     else:
-        print(res.markdown, end="")
+        print(res.markdown + "".join("\n" + m.markdown() for m in maps), end="")
     return 0

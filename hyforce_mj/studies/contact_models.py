@@ -53,7 +53,7 @@ from ..scenario import Scenario, as_scenario
 from ..sim.trajectory import BOUNCE_DEFINITION, COLUMNS
 from .laws import BAND, metrics
 
-__all__ = ["DISSIPATION", "FILES", "STARTS", "ContactModelsParams", "ContactModelsResult",
+__all__ = ["DISSIPATION", "FILES", "MAP_FILE", "STARTS", "ContactModelsParams", "ContactModelsResult",
            "figure", "hunt_crossley_variant", "lemma_conditions", "study", "write"]
 
 #: s/mm: from no damping (e = 1) to e ~ 0.08 at the nominal impact (2.55 mm/s); 0.03 and
@@ -384,18 +384,30 @@ def figure(res: ContactModelsResult, path: str | Path) -> Path:
 
 FILES = ("contact_models.csv", "contact_models.md", "contact_models.json",
          "contact_models.png")  #: what ``write`` writes
+MAP_FILE = "contact_models_map.png"  #: and with a no-bounce map (``contact_map``)
 
 
-def write(res: ContactModelsResult, out: str | Path, *, force: bool = False) -> list[Path]:
-    """``out/contact_models.{csv,md,json,png}``, each written whole beside the folder's other
-    files (``outfolder.writing``: refused if it holds others' files, unless ``force``)."""
+def write(res: ContactModelsResult, out: str | Path, *, force: bool = False,
+          maps: Any = None) -> list[Path]:
+    """``out/contact_models.{csv,md,json,png}`` (with ``maps``, a list of
+    ``contact_map.MapResult``: their tables appended to the .md, their data under the
+    .json's ``maps``, their panels in ``contact_models_map.png``, one row per design), each
+    written whole beside the folder's other files (``outfolder.writing``: refused if it
+    holds others' files, unless ``force``)."""
     from ..io.outfolder import writing
     from ..io.results import dumps
 
     out = Path(out)
+    maps = list(maps or [])
+    doc = res.to_dict() | ({"maps": [m.to_dict() for m in maps]} if maps else {})
     with writing(out, "contact_models.out", "contact-models", force=force) as tmp:
         (tmp / "contact_models.csv").write_text(res.table.to_csv())
-        (tmp / "contact_models.md").write_text(res.markdown)
-        (tmp / "contact_models.json").write_text(dumps(res.to_dict()) + "\n")
+        (tmp / "contact_models.md").write_text(res.markdown + "".join(
+            "\n" + m.markdown() for m in maps))
+        (tmp / "contact_models.json").write_text(dumps(doc) + "\n")
         figure(res, tmp / "contact_models.png")
-    return [out / n for n in FILES]
+        if maps:
+            from .contact_map import map_figure
+
+            map_figure(maps, tmp / MAP_FILE)
+    return [out / n for n in FILES] + ([out / MAP_FILE] if maps else [])
