@@ -37,6 +37,7 @@ boundary between the last d with a bounce and the next without, bisected (``REFI
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -260,7 +261,7 @@ class ContactModelsResult:
                 "rows": list(self.table), "bounce": self.bounce, "lemma": self.lemma}
 
 
-def study(scenarios: list[Scenario | str | Path], params: ContactModelsParams | None = None
+def study(scenarios: Sequence[Scenario | str | Path], params: ContactModelsParams | None = None
           ) -> ContactModelsResult:
     """Run every design of ``scenarios`` on its Kelvin-Voigt surface and on Hunt-Crossley
     surfaces of each dissipation, from each start; nothing is written."""
