@@ -372,6 +372,7 @@ def figure(res: ContactModelsResult, path: str | Path) -> Path:
     titles = ("overshoot max(fc) - fd [N]", "time into the 5 % band [s]", "bounces")
     for ax, title in zip(axes, titles, strict=True):
         ax.set_xscale("symlog", linthresh=0.01)
+        ax.set_xlim(left=0.0)
         ax.set_xlabel("Hunt-Crossley dissipation d [s/mm]")
         ax.set_title(title, fontsize=9)
         ax.grid(alpha=0.3)
