@@ -28,9 +28,11 @@ def test_bare_and_version_print_the_verbs(capsys: pytest.CaptureFixture[str]) ->
     assert lines[0].startswith(f"hyforce {hy.__version__}: ")
     listed = [ln.split()[0] for ln in lines if ln.startswith("  ")]
     assert listed == NAMES == ["design", "run", "compare", "calibrate", "solref", "setup", "sweep",
-                               "montecarlo", "basin", "slide", "video", "figures", "plot", "laws"]
+                               "montecarlo", "basin", "slide", "video", "figures", "plot", "laws",
+                               "contact-models"]
+    width = max(len(v.NAME) for v in VERBS)
     for v in VERBS:  # one line each, the verb's summary
-        assert f"  {v.NAME:<10}  {v.SUMMARY}" in lines
+        assert f"  {v.NAME:<{width}}  {v.SUMMARY}" in lines
 
 
 @pytest.mark.slow

@@ -15,7 +15,7 @@ SUMMARY = ("a Kelvin-Voigt design on Hunt-Crossley surfaces of the same ke acros
 EXAMPLE = ("hyforce contact-models paper_nominal robust_box --dissipation 0,0.01,0.06,0.5 "
            "--out results/contact_models")
 FLAGS = {"contact_models.out": "--out", "contact_models.dissipation": "--dissipation",
-         "contact_models.starts": "--starts", "contact_models.scenario": "SCENARIO"}
+         "contact_models.starts": "--starts"}
 STARTS = ("scenario", "v*", "3v*")  # (studies.contact_models.STARTS; the parser stays light)
 
 

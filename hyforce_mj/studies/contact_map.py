@@ -1,6 +1,6 @@
 """No-bounce maps per contact model on the reduced model (``hyforce contact-models --map``):
 a Kelvin-Voigt design started from a grid of approach states, on its own Kelvin-Voigt surface
-and on Hunt-Crossley surfaces of the same ke (``contact_models.hunt_crossley_variant``).
+and on Hunt-Crossley surfaces of the same ke (``hunt_crossley_variant``, also the study's).
 
 Grid as ``hyforce basin``'s (``basin_start.centres``: the centres of ``n`` equal cells of
 ``x1 = (lo, hi, n)`` [mm], ``x2 = (lo, hi, n)`` [mm/s]), start mode q = 0, each run
@@ -23,7 +23,6 @@ import numpy as np
 from ..loop.run import run
 from ..scenario import Scenario
 from .basin_start import Axis, _axis, centres
-from .contact_models import hunt_crossley_variant
 from .laws import metrics
 
 MAP_X1: Axis = (-5.0, 0.0, 12)  #: mm (basin's default range, coarse)
@@ -69,6 +68,19 @@ class MapResult:
             md.append(f"| {label} | {s['clean']} | {s['bounce']} | {s['false_detection']} | "
                       f"{s['unsettled']} | {s['clean_fraction']:.3f} |")
         return "\n".join(md) + "\n"
+
+
+def hunt_crossley_variant(sc: Scenario, d: float) -> Scenario:
+    """``sc`` (a Kelvin-Voigt design) on a Hunt-Crossley surface of the same ke and
+    dissipation ``d`` [s/mm], its controller unchanged (design = "auto": the belief pinned to
+    the Kelvin-Voigt surface it was designed for)."""
+    e, c = sc.environment, sc.controller
+    ctrl = {}
+    if c.design == "auto":
+        ctrl = {"design_ke": e.ke if c.design_ke is None else c.design_ke,
+                "design_be": e.be if c.design_be is None else c.design_be}
+    return sc.replace(environment={"model": "hunt_crossley", "dissipation": float(d),
+                                   "be": None}, controller=ctrl)
 
 
 def _status(m: dict[str, Any], final_q: int) -> str:

@@ -52,6 +52,7 @@ from ..loop.run import RunResult, run
 from ..reduced.flows import Flow
 from ..scenario import Scenario, as_scenario
 from ..sim.trajectory import BOUNCE_DEFINITION, COLUMNS
+from .contact_map import hunt_crossley_variant, map_figure
 from .laws import BAND, metrics
 
 __all__ = ["DISSIPATION", "FILES", "MAP_FILE", "STARTS", "ContactModelsParams", "ContactModelsResult",
@@ -91,19 +92,6 @@ class ContactModelsParams:
                                                       f"got {', '.join(bad) or 'none'}")
         object.__setattr__(self, "dissipation", tuple(sorted({float(d) for d in ds})))
         object.__setattr__(self, "starts", tuple(self.starts))
-
-
-def hunt_crossley_variant(sc: Scenario, d: float) -> Scenario:
-    """``sc`` (a Kelvin-Voigt design) on a Hunt-Crossley surface of the same ke and
-    dissipation ``d`` [s/mm], its controller unchanged (design = "auto": the belief pinned to
-    the Kelvin-Voigt surface it was designed for)."""
-    e, c = sc.environment, sc.controller
-    ctrl = {}
-    if c.design == "auto":
-        ctrl = {"design_ke": e.ke if c.design_ke is None else c.design_ke,
-                "design_be": e.be if c.design_be is None else c.design_be}
-    return sc.replace(environment={"model": "hunt_crossley", "dissipation": float(d),
-                                   "be": None}, controller=ctrl)
 
 
 def _v_star(sc: Scenario) -> float:
@@ -409,7 +397,5 @@ def write(res: ContactModelsResult, out: str | Path, *, force: bool = False,
         (tmp / "contact_models.json").write_text(dumps(doc) + "\n")
         figure(res, tmp / "contact_models.png")
         if maps:
-            from .contact_map import map_figure
-
             map_figure(maps, tmp / MAP_FILE)
     return [out / n for n in FILES] + ([out / MAP_FILE] if maps else [])
