@@ -40,6 +40,9 @@ FOLDER_VERBS = {
                "--workers", "1", "--quiet"],
               {"journal.jsonl", "basin.csv", "basin.md", "basin.json", "basin_hybrid.png"}),
     "figures": (["figures", "--quiet"], {"fig7.png", "fig8.png", "fig9.png", "timeseries.png"}),
+    "contact-models": (["contact-models", NOMINAL, "--dissipation", "0.06", "--starts",
+                        "scenario"], {"contact_models.csv", "contact_models.md",
+                                      "contact_models.json", "contact_models.png"}),
 }
 
 
