@@ -291,7 +291,7 @@ def settling(sc: Scenario) -> Settling:
     loop = force_loop(sc)
     n = sc.noise
     noisy = n.force_std > 0 or n.position_std > 0 or n.velocity_std > 0
-    if loop is None or noisy:
+    if loop is None or noisy or sc.environment.model != "kelvin_voigt":
         return Settling(None, None if loop is None else loop[0], fd)
     q, kf, f, leave = loop
     e, c = sc.environment, sc.controller
@@ -312,9 +312,11 @@ def force_mode(sc: Scenario) -> int | None:
 
 def certificate_of(sc: Scenario) -> certificate.Certificate | None:
     """The certificate of a scenario's law and gains on its true surface, or None (noisy
-    measurement, no force gain in Lemma 5.1's interval, a threshold at or above fd)."""
+    measurement, no force gain in Lemma 5.1's interval, a threshold at or above fd, a surface
+    that is not Kelvin-Voigt: Lemma 5.1 is for fc = ke*x1 + be*x2)."""
     n = sc.noise
-    if n.force_std > 0 or n.position_std > 0 or n.velocity_std > 0:
+    if n.force_std > 0 or n.position_std > 0 or n.velocity_std > 0 \
+            or sc.environment.model != "kelvin_voigt":
         return None
     c = sc.controller
     leave = {"hybrid": c.gamma1, "threshold": c.gamma}.get(c.law)
