@@ -351,3 +351,21 @@ def test_hyforce_run_on_a_hunt_crossley_scenario_writes_the_usual_results(tmp_pa
     assert s["final_force"] == pytest.approx(5.0, abs=1e-4)
     assert {"trajectory.csv", "jumps.csv", "timeseries.png", "phase.png"} <= {
         p.name for p in out.iterdir()}
+
+
+def test_no_kelvin_voigt_certificate_and_the_sampling_check_on_hunt_crossley() -> None:
+    """Lemma 5.1's certificate is for Kelvin-Voigt surfaces: none on Hunt-Crossley (basin
+    judges those runs by the band, full length); the sampling check uses the surface's
+    damping at the deepest penetration of the loop, ke*d*max(fd/ke, x1d)."""
+    from hyforce_mj.scenario import loop_rate
+    from hyforce_mj.studies.lawset import certificate_of
+
+    assert certificate_of(nominal()) is not None and certificate_of(hc_scenario(0.06)) is None
+    sc = hc_scenario(5.0)
+    c = sc.controller
+    be = 10.0 * 5.0 * max(5.0 / 10.0, float(c.x1d))
+    assert loop_rate(c, sc.environment, 1.0) == pytest.approx(max(
+        c.kf * be, math.sqrt(c.kf * 10.0), math.sqrt(c.kp + 10.0), c.kd + be))
+    with pytest.raises(ScenarioError) as e:
+        sc.replace(noise={"sample_time": 1e-3})
+    assert e.value.field == "noise.sample_time" and "too coarse" in str(e.value)

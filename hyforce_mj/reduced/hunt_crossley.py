@@ -35,6 +35,7 @@ import numpy as np
 
 from ..core.contact import HuntCrossley
 from ..core.control import Affine, Controller, JumpGuard
+from ..errors import RunError
 from ..sim.plant import Capabilities, PlantState
 from ..sim.trajectory import ContactEvent, Jump, Solution, Trace
 from .cells import CONTACT, FREE, RELEASED
@@ -359,8 +360,6 @@ class HuntCrossleyPlant:
 
     def step(self, u: float, dt: float) -> None:
         """Advance ``dt`` [s] under the held input ``u`` [N]."""
-        from ..errors import RunError
-
         law = Affine(0.0, 0.0, 0.0, float(u))
         t_end = self.t + dt
         for _ in range(1000):
