@@ -9,7 +9,9 @@
                    0 frictionless, > 0 Coulomb with MuJoCo's elliptic cone, condim 3);
                    step = { t [s], ke [N/mm], be [N*s/mm] }: the surface changes at t
                    (contact.SurfaceStep; ke, be default to the values before); a ke above
-                   1e3 N/mm or be above 1e2 N*s/mm is noted as N/m typed as N/mm (unit_slips)
+                   1e3 N/mm or be above 1e2 N*s/mm is noted as N/m typed as N/mm (unit_slips);
+                   model = "kelvin_voigt" | "hunt_crossley" (dissipation [s/mm], no be) |
+                   "hydroelastic" (the Drake arm): see :mod:`.contact_model`
     [controller]   law = "hybrid" | "discontinuous" | "threshold" | "affine";
                    design = "auto" | "manual" | "robust"
                    kp [1/s^2] = 2;  kd [1/s] = 0.5 (per unit mass);  kf [-];  fd [N];  x1d [mm]
