@@ -27,10 +27,12 @@ def test_bare_and_version_print_the_verbs(capsys: pytest.CaptureFixture[str]) ->
     lines = ver.out.splitlines()
     assert lines[0].startswith(f"hyforce {hy.__version__}: ")
     listed = [ln.split()[0] for ln in lines if ln.startswith("  ")]
-    assert listed == NAMES == ["design", "run", "compare", "engines", "calibrate", "solref", "setup", "sweep",
-                               "montecarlo", "basin", "slide", "video", "figures", "plot", "laws"]
+    assert listed == NAMES == ["design", "run", "compare", "engines", "calibrate", "solref",
+                               "setup", "sweep", "montecarlo", "basin", "slide", "video",
+                               "figures", "plot", "laws", "contact-models"]
+    width = max(len(v.NAME) for v in VERBS)
     for v in VERBS:  # one line each, the verb's summary
-        assert f"  {v.NAME:<10}  {v.SUMMARY}" in lines
+        assert f"  {v.NAME:<{width}}  {v.SUMMARY}" in lines
 
 
 @pytest.mark.slow
