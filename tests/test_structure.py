@@ -121,7 +121,8 @@ def test_cycle_finder_finds_cycles() -> None:
 
 #: the folders by role, lowest first: a module may import its own folder, the top-level base
 #: modules (errors, units, version, versions) and folders below its own, never one above
-FOLDERS = ("core", "scenario", "sim", "reduced", "arm", "loop", "io", "viz", "studies", "cli")
+FOLDERS = ("core", "scenario", "sim", "reduced", "arm", "drake", "loop", "io", "viz", "studies",
+           "cli")
 BASE = {f"{TOP}.errors", f"{TOP}.units", f"{TOP}.version", f"{TOP}.versions"}
 
 
@@ -158,7 +159,7 @@ def test_every_module_lives_in_a_folder_by_role() -> None:
 
 
 def test_no_folder_imports_a_folder_above_it() -> None:
-    """core < scenario < sim < reduced < arm < loop < io < viz < studies < cli (e.g. results
+    """core < scenario < sim < reduced < arm < drake < loop < io < viz < studies < cli (e.g. results
     never import plotting; the method never imports a study)."""
     assert upward_imports(import_graph()) == []
 
@@ -257,7 +258,8 @@ def test_no_submodule_is_shadowed_by_a_function() -> None:
     import importlib
     import types
 
-    light = [n for n in MODULES if not n.startswith((f"{TOP}.arm", f"{TOP}.cli.__main__"))
+    light = [n for n in MODULES if not n.startswith((f"{TOP}.arm", f"{TOP}.drake.",
+                                                      f"{TOP}.cli.__main__"))
              and not n.endswith("__main__")]
     for name in light:
         importlib.import_module(name)

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 
@@ -60,6 +61,17 @@ def calibrate(robot: str, ke: float, be: float, timestep: float | None = None,
     physics steps (``duration/timestep``, one sample row each) are above ``limits``
     (default ``budget.Limits()``: ``max_steps``, ``max_rows``; ``LimitError``, exit 2).
     """
+    cfg, x0, w1, w2, n = press_plan(robot, ke, be, timestep, duration, config, force, limits)
+    plant = ArmPlant(cfg, ke, be, mass=1.0, x1=x0, x2=0.0)
+    return press_test(plant, robot, ke, be, cfg.timestep, x0, w1, w2, n)
+
+
+def press_plan(robot: str, ke: float, be: float, timestep: float | None,
+               duration: float | None, config: ArmConfig | None, force: float,
+               limits: Limits | None) -> tuple[ArmConfig, float, float, float, int]:
+    """The press test's arm config (shaped, one physics step per control period), mean
+    penetration x0 [mm], frequencies w1, w2 [rad/s] and physics steps (see :func:`calibrate`),
+    refused above ``limits``; both engines' press tests use it."""
     if robot not in ROBOT_NAMES:
         raise InputError("calibrate.robot",
                          f"unknown robot {robot!r}; valid: {', '.join(ROBOT_NAMES)}")
@@ -77,7 +89,15 @@ def calibrate(robot: str, ke: float, be: float, timestep: float | None = None,
     hint = Hint("arm.timestep", "use a longer arm.timestep")
     Estimate(float(n), 0.0, float(n), rows_hint=hint, steps_hint=hint,
              what="calibrate").check(limits)
-    plant = ArmPlant(cfg, ke, be, mass=1.0, x1=x0, x2=0.0)
+    return cfg, x0, w1, w2, n
+
+
+def press_test(plant: Any, robot: str, ke: float, be: float, timestep: float, x0: float,
+               w1: float, w2: float, n: int, end_of_step: bool = False) -> Calibration:
+    """Drive ``plant`` (an arm plant, shaped, m = 1 N*s^2/mm, started at x0) along the press
+    profile for ``n`` physics steps and fit ``f = ke*x1 + be*x2`` to the force it applied in
+    each step (``last_applied_force``): against the state at the start of the step (MuJoCo's
+    force is explicit in it) or, ``end_of_step``, at its end (Drake's SAP force is implicit)."""
     m = plant.mass
     rows = np.zeros((n, 4))  # x1 [mm], x2 [mm/s], f [N], x1'' [mm/s^2] of each physics step
     k = 0
@@ -91,8 +111,9 @@ def calibrate(robot: str, ke: float, be: float, timestep: float | None = None,
         plant.step(u, timestep)
         f = plant.last_applied_force
         s_next = plant.state()
+        fit = s_next if end_of_step else s
         if i * timestep > 0.1 and f > 0.0 and s.x1 > 0.0:  # skip the start transient
-            rows[k] = (s.x1, s.x2, f, (s_next.x2 - s.x2) / timestep)
+            rows[k] = (fit.x1, fit.x2, f, (s_next.x2 - s.x2) / timestep)
             k += 1
         s = s_next
     rows = rows[:k]
@@ -109,4 +130,3 @@ def calibrate(robot: str, ke: float, be: float, timestep: float | None = None,
         force_range_n=(float(rows[:, 2].min()), float(rows[:, 2].max())),
         pen_rate_range_mm_s=(float(rows[:, 1].min()), float(rows[:, 1].max())),
         accel_term_kg=float(mass_to_si(ma)))
-

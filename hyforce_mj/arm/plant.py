@@ -99,6 +99,60 @@ def _farthest_start(world: World, rot: np.ndarray, x1_bad: float, tol: float = 0
     return good
 
 
+def check_inputs(config: ArmConfig, ke: float, be: float, mass: float, x1: float,
+                 x2: float) -> None:
+    """Refuse (InputError naming the field) a surface, mass or start an arm cannot run."""
+    for name, val, lo in (("environment.ke", ke, 0.0), ("environment.be", be, -1.0),
+                          ("plant.mass", mass, 0.0)):
+        if not (math.isfinite(val) and val > lo) or (name.endswith("be") and val < 0.0):
+            raise InputError(name, f"must be finite and {'>= 0' if name.endswith('be') else '> 0'}"
+                                   f", got {val}")
+    if not (math.isfinite(x1) and math.isfinite(x2)):
+        raise InputError("initial.x1", f"initial state must be finite, got ({x1}, {x2})")
+    if x1 >= 0.9 * config.tip_radius:
+        raise InputError("initial.x1", f"initial penetration {x1} mm exceeds 0.9 * the tip "
+                                       f"radius ({config.tip_radius} mm)")
+
+
+def check_timestep(config: ArmConfig, ke: float, natural_mass_kg: float) -> None:
+    """Refuse (InputError on ``arm.timestep``) a timestep with sqrt(ke/m_true)*dt above
+    CONTACT_STEP_BOUND (m_true [kg] the arm's natural mass at the tip, ke [N/mm])."""
+    omega_dt = math.sqrt(stiffness_to_si(ke) / natural_mass_kg) * config.timestep
+    if omega_dt > CONTACT_STEP_BOUND:
+        ok = CONTACT_STEP_BOUND / math.sqrt(stiffness_to_si(ke) / natural_mass_kg)
+        raise InputError("arm.timestep", f"{config.timestep:g} s is too large for ke = {ke:g} "
+                                         f"N/mm on the {config.robot}'s {natural_mass_kg:.3g}"
+                                         f" kg tip: sqrt(ke/m)*dt = {omega_dt:.3g} > "
+                                         f"{CONTACT_STEP_BOUND}; use <= {ok:.3g} s")
+
+
+def start_state(world: World, config: ArmConfig, x1: float, x2: float
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """Joint angles [rad] and velocities [rad/s] of the start: the tip sphere at penetration
+    ``x1`` [mm] with the tool along -n, moving along -n at ``x2`` [mm/s] (the other five
+    directions at rest); a ScenarioError naming ``arm.plate_position`` (unreachable plate) or
+    ``initial.x1`` (with the reachable range) otherwise. Both engines' arms start here."""
+    w = world
+    rot = tool_rotation(w, w.q_home)
+    q, err = _place(w, rot, x1)
+    if err > IK_TOL:
+        _, err0 = _place(w, rot, 0.0)
+        if err0 > IK_TOL:
+            raise ScenarioError("arm.plate_position",
+                                f"the {config.robot} cannot reach the plate point "
+                                f"{config.plate_point} mm with the tool along -n "
+                                f"(IK error {err0:.2e})")
+        lo = _farthest_start(w, rot, x1)
+        raise ScenarioError("initial.x1",
+                            f"the {config.robot} cannot start {-x1:g} mm from the plate: "
+                            f"reachable starts with the tool along -n are x1 in "
+                            f"[{lo:.4g}, {0.9 * config.tip_radius:g}) mm")
+    jac = pin.computeFrameJacobian(w.pin_model, w.pin_data, q, w.tip_frame,
+                                   pin.LOCAL_WORLD_ALIGNED)
+    twist = np.concatenate([-w.plate_normal * mm_to_m(x2), np.zeros(3)])
+    return q, np.linalg.pinv(jac) @ twist
+
+
 class ArmPlant:
     """MuJoCo arm under the OSC inner loop; normal-direction state in N, mm, s.
 
@@ -113,16 +167,7 @@ class ArmPlant:
                  x1: float = -1.0, x2: float = 0.0, inner_loop: str | None = None,
                  mu: float = 0.0, task: TaskConfig | None = None, wrist: bool = False,
                  tare: bool = False, surface_step: Any = None) -> None:
-        for name, val, lo in (("environment.ke", ke, 0.0), ("environment.be", be, -1.0),
-                              ("plant.mass", mass, 0.0)):
-            if not (math.isfinite(val) and val > lo) or (name.endswith("be") and val < 0.0):
-                raise InputError(name, f"must be finite and {'>= 0' if name.endswith('be') else '> 0'}"
-                                       f", got {val}")
-        if not (math.isfinite(x1) and math.isfinite(x2)):
-            raise InputError("initial.x1", f"initial state must be finite, got ({x1}, {x2})")
-        if x1 >= 0.9 * config.tip_radius:
-            raise InputError("initial.x1", f"initial penetration {x1} mm exceeds 0.9 * the tip "
-                                           f"radius ({config.tip_radius} mm)")
+        check_inputs(config, ke, be, mass, x1, x2)
         check_friction(mu, config)
         warn_untested()
         self.config = config
@@ -137,38 +182,14 @@ class ArmPlant:
         #: contact.SurfaceStep or None: the plate's solref changes at its time (see step)
         self.surface_step = surface_step
         m, d = w.mj_model, w.mj_data
-        rot = tool_rotation(w, w.q_home)
-        q, err = _place(w, rot, x1)
-        if err > IK_TOL:
-            _, err0 = _place(w, rot, 0.0)
-            if err0 > IK_TOL:
-                raise ScenarioError("arm.plate_position",
-                                    f"the {config.robot} cannot reach the plate point "
-                                    f"{config.plate_point} mm with the tool along -n "
-                                    f"(IK error {err0:.2e})")
-            lo = _farthest_start(w, rot, x1)
-            raise ScenarioError("initial.x1",
-                                f"the {config.robot} cannot start {-x1:g} mm from the plate: "
-                                f"reachable starts with the tool along -n are x1 in "
-                                f"[{lo:.4g}, {0.9 * config.tip_radius:g}) mm")
-        jac = pin.computeFrameJacobian(w.pin_model, w.pin_data, q, w.tip_frame,
-                                       pin.LOCAL_WORLD_ALIGNED)
-        twist = np.concatenate([-w.plate_normal * mm_to_m(x2), np.zeros(3)])
-        d.qpos[:] = q
-        d.qvel[:] = np.linalg.pinv(jac) @ twist
+        d.qpos[:], d.qvel[:] = start_state(w, config, x1, x2)
         mujoco.mj_step1(m, d)
         shaped_kg = mass_to_si(mass)
         self.osc = OSC(w, config, shaped_kg)
         self.osc.prepare()
         self.osc.set_reference()
         self.natural_mass_kg = self.osc.natural_mass()
-        omega_dt = math.sqrt(stiffness_to_si(ke) / self.natural_mass_kg) * config.timestep
-        if omega_dt > CONTACT_STEP_BOUND:
-            ok = CONTACT_STEP_BOUND / math.sqrt(stiffness_to_si(ke) / self.natural_mass_kg)
-            raise InputError("arm.timestep", f"{config.timestep:g} s is too large for ke = {ke:g} "
-                                             f"N/mm on the {config.robot}'s {self.natural_mass_kg:.3g}"
-                                             f" kg tip: sqrt(ke/m)*dt = {omega_dt:.3g} > "
-                                             f"{CONTACT_STEP_BOUND}; use <= {ok:.3g} s")
+        check_timestep(config, ke, self.natural_mass_kg)
         self.held_mass_kg = self.osc.held_mass()
         self.mass = mass if config.inertia == "shaped" else mass_from_si(self.natural_mass_kg)
         self._u = 0.0

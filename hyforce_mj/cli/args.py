@@ -164,6 +164,7 @@ def study_options(p: argparse.ArgumentParser) -> None:
                         "a local process pool)")
     p.add_argument("--plant", choices=["reduced", "arm"], default=None,
                    help="override plant.kind (default: the scenario's)")
+    engine_option(p)
     from .progress import add_options
 
     add_options(p)
@@ -248,3 +249,27 @@ def glue_ranges(argv: list[str]) -> list[str]:
         else:
             out.append(tok)
     return out
+
+
+def engine_option(p: argparse.ArgumentParser) -> None:
+    """``--engine``: the arm's physics engine (sets the scenario's ``arm.engine``)."""
+    from ..scenario.arm import ENGINES
+
+    p.add_argument("--engine", choices=ENGINES, default=None,
+                   help="the arm's physics engine, sets arm.engine (default: the scenario's, "
+                        "else mujoco; drake needs the extra: pip install \".[drake]\")")
+
+
+def with_engine(sc: Any, engine: str | None, plant: str | None = None) -> Any:
+    """The scenario with ``arm.engine = engine`` when the run is on the arm (``plant``, else
+    the scenario's kind; a reduced run has no engine); pydrake is checked here, before
+    anything runs or is written, when the arm's engine is Drake."""
+    if (plant or sc.plant.kind) != "arm":
+        return sc
+    if engine is not None and (sc.arm is None or sc.arm.engine != engine):
+        sc = sc.with_values(arm={"engine": engine})
+    if sc.arm is not None and sc.arm.engine == "drake":
+        from ..drake import require
+
+        require()
+    return sc

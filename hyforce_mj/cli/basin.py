@@ -28,7 +28,8 @@ EXAMPLE = ("hyforce basin scenarios/paper_nominal.toml --x1 -40:0:100 --x2 0:100
 LIMITS = ("--max-rows", "--max-steps", "--max-runs")
 FLAGS = {"basin.x1": "--x1", "basin.x2": "--x2", "basin.laws": "--laws", "basin.out": "--out",
          "basin.workers": "--workers", "basin.scheduler": "--dask", "basin.plant": "--plant",
-         "basin.duration": "--duration", "basin.block": "--block"} | limit_flags(*LIMITS)
+         "basin.duration": "--duration", "basin.block": "--block",
+         "arm.engine": "--engine"} | limit_flags(*LIMITS)
 
 
 def axis(name: str) -> Any:
@@ -82,8 +83,9 @@ def cmd(a: argparse.Namespace) -> int:
     from ..scenario import load
     from ..studies.basin import basin
     from ..studies.basin_start import BasinParams
+    from .args import with_engine
 
-    sc = load(a.scenario)
+    sc = with_engine(load(a.scenario), a.engine, a.plant)
     params = BasinParams(x1=a.x1, x2=a.x2, laws=a.laws, plant=a.plant, duration=a.duration,
                          early_stop=not a.no_early_stop, block=a.block)
     res = basin(sc, params, a.out, a.workers, a.scheduler, enabled(a),

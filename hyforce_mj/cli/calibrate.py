@@ -6,14 +6,15 @@ import argparse
 from dataclasses import asdict
 from typing import Any
 
-from .args import json_options, limit_flags, limit_options, limits_of, number, verb
+from .args import engine_option, json_options, limit_flags, limit_options, limits_of, number, verb
 from .output import check_out, emit
 
 NAME = "calibrate"
 SUMMARY = "press test: identify the plate's ke, be on the arm"
 EXAMPLE = "hyforce calibrate --ke 10 --be 0.3 --robot ur5"
 LIMITS = ("--max-rows", "--max-steps")
-FLAGS = {"calibrate.robot": "--robot", "arm.timestep": "--timestep"} | limit_flags(*LIMITS)
+FLAGS = {"calibrate.robot": "--robot", "arm.timestep": "--timestep",
+         "arm.engine": "--engine"} | limit_flags(*LIMITS)
 
 
 def add_parser(sub: Any) -> argparse.ArgumentParser:
@@ -24,7 +25,8 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
                    help="target damping [N*s/mm]")
     p.add_argument("--robot", default="panda", help="panda | ur5")
     p.add_argument("--timestep", type=number("timestep", positive=True), default=None,
-                   help="MuJoCo timestep [s] (default: the [arm] default, 2.5e-4)")
+                   help="physics timestep [s] (default: the [arm] default, 2.5e-4)")
+    engine_option(p)
     json_options(p, "result")
     limit_options(p, *LIMITS)
     p.set_defaults(func=cmd)
@@ -32,12 +34,18 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
 
 
 def cmd(a: argparse.Namespace) -> int:
-    from ..arm.calibration import calibrate
-
     check_out(a.out, force=a.force)
+    if a.engine == "drake":  # the same press test on the Drake arm (needs the extra)
+        from ..drake import require
+        from ..drake.calibration import calibrate
+
+        require()
+    else:
+        from ..arm.calibration import calibrate
     cal = calibrate(a.robot, a.ke, a.be, timestep=a.timestep, limits=limits_of(a))
     if not emit(asdict(cal), a.out, a.json, NAME, a.force):
-        print(f"press test on the {cal.robot}, timestep {cal.timestep:g} s, {cal.n_samples} samples")
+        on = f"{cal.robot} in Drake" if a.engine == "drake" else cal.robot
+        print(f"press test on the {on}, timestep {cal.timestep:g} s, {cal.n_samples} samples")
         print(f"  ke: target {cal.ke_target:g} N/mm, identified {cal.ke_identified:.6g} "
               f"({100 * cal.ke_error:+.4f} %)")
         print(f"  be: target {cal.be_target:g} N*s/mm, identified {cal.be_identified:.6g} "

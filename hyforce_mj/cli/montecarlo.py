@@ -31,7 +31,7 @@ FLAGS = {"montecarlo.sigma": "--sigma", "montecarlo.runs": "--runs", "montecarlo
          "montecarlo.laws": "--laws", "montecarlo.out": "--out",
          "montecarlo.workers": "--workers", "montecarlo.scheduler": "--scheduler",
          "montecarlo.plant": "--plant", "montecarlo.ke_range": "--ke",
-         "montecarlo.be_range": "--be"} | limit_flags(*LIMITS)
+         "montecarlo.be_range": "--be", "arm.engine": "--engine"} | limit_flags(*LIMITS)
 LAWS_DEFAULT = ("hybrid", "threshold")
 BOX_FLAGS = ("montecarlo.ke_range", "montecarlo.be_range")  #: not on ``sweep --noise``
 
@@ -71,10 +71,11 @@ def study(a: argparse.Namespace, sigma: tuple[float, ...], laws: tuple[str, ...]
     """Run the Monte Carlo of ``a`` (montecarlo's or ``sweep --noise``'s arguments)."""
     from ..scenario import load
     from ..studies.montecarlo import MCParams, montecarlo
+    from .args import with_engine
 
     if a.runs is None:
         raise InputError("--runs", "required with --noise")
-    sc = load(a.scenario)
+    sc = with_engine(load(a.scenario), a.engine, a.plant)
     seed = sc.noise.seed if a.seed is None else a.seed
     box = box or {}
     params = MCParams(sigma=sigma, runs=a.runs, laws=laws, seed=seed, plant=a.plant,

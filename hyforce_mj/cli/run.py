@@ -12,7 +12,17 @@ from ..io.output import prepare_run
 from ..loop.run import PLANTS, LoopOptions, run
 from ..scenario import load
 from ..viz.runfolder import write_run
-from .args import announce, force_option, limit_flags, limit_options, limits_of, scenario_arg, verb
+from .args import (
+    announce,
+    engine_option,
+    force_option,
+    limit_flags,
+    limit_options,
+    limits_of,
+    scenario_arg,
+    verb,
+    with_engine,
+)
 from .output import print_json
 from .progress import add_options, enabled, fraction_bar
 
@@ -20,7 +30,7 @@ NAME = "run"
 SUMMARY = "run a scenario; write summary.json, trajectory.csv, jumps.csv, PNGs"
 EXAMPLE = "hyforce run scenarios/paper_nominal.toml --out results/paper_nominal"
 LIMITS = ("--max-rows", "--max-steps")
-FLAGS = {"plant": "--plant", "run.out": "--out"} | limit_flags(*LIMITS)
+FLAGS = {"plant": "--plant", "run.out": "--out", "arm.engine": "--engine"} | limit_flags(*LIMITS)
 
 
 def add_parser(sub: Any) -> argparse.ArgumentParser:
@@ -30,6 +40,7 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     force_option(p)
     p.add_argument("--plant", choices=PLANTS, default=None,
                    help="override plant.kind (default: the scenario's)")
+    engine_option(p)
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     limit_options(p, *LIMITS)
     add_options(p)
@@ -38,7 +49,7 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
 
 
 def cmd(a: argparse.Namespace) -> int:
-    sc = load(a.scenario)
+    sc = with_engine(load(a.scenario), a.engine, a.plant)
     out = Path(a.out) if a.out else Path("results") / sc.name
     lim = limits_of(a)
     est = prepare_run(sc, out, a.plant, lim, force=a.force)  # refused here (exit 2) before anything runs

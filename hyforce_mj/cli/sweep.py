@@ -70,6 +70,7 @@ def cmd(a: argparse.Namespace) -> int:
     from ..scenario import load
     from ..studies.sweep import sweep
     from ..studies.sweep_case import LAWS3, SweepParams
+    from .args import with_engine
 
     if a.noise is not None:  # ``hyforce sweep SCENARIO --noise ...`` = ``hyforce montecarlo``
         return mc.study(a, a.noise, a.laws or mc.LAWS_DEFAULT)
@@ -77,7 +78,7 @@ def cmd(a: argparse.Namespace) -> int:
         raise InputError("--ke", "required (or --noise for the Monte Carlo)")
     if a.tol <= 0 and a.rtol <= 0:
         raise InputError("--tol", "--tol or --rtol must be > 0")
-    sc = load(a.scenario)
+    sc = with_engine(load(a.scenario), a.engine, a.plant)
     params = SweepParams(ke=a.ke, laws=a.laws or LAWS3, tol=a.tol if a.tol > 0 else math.inf,
                          rtol=a.rtol, plant=a.plant)
     res = sweep(sc, params, a.out, a.workers, a.scheduler, enabled(a),

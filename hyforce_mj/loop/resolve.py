@@ -80,10 +80,18 @@ def make_plant(sc: Scenario, kind: str | None = None) -> tuple[StepPlant, float]
     if kind == "arm":
         from ..arm.plant import ArmPlant
 
-        arm = ArmPlant(sc.arm, ke=sc.environment.ke, be=sc.environment.be, mass=sc.plant.mass,
-                       x1=sc.initial.x1, x2=sc.initial.x2, mu=sc.environment.mu, task=sc.task,
-                       wrist=sc.sensor.source == "wrist", tare=sc.sensor.tare,
-                       surface_step=sc.environment.step)
+        cls: Any = ArmPlant
+        if sc.arm.engine == "drake":  # the same plant protocol in Drake (optional extra)
+            from ..drake import require
+
+            require()
+            from ..drake.plant import DrakeArmPlant
+
+            cls = DrakeArmPlant
+        arm = cls(sc.arm, ke=sc.environment.ke, be=sc.environment.be, mass=sc.plant.mass,
+                  x1=sc.initial.x1, x2=sc.initial.x2, mu=sc.environment.mu, task=sc.task,
+                  wrist=sc.sensor.source == "wrist", tare=sc.sensor.tare,
+                  surface_step=sc.environment.step)
         period = sc.noise.sample_time if sc.noise.sample_time > 0 else sc.arm.control_period
         return arm, period
     plant = ReducedPlant(sc.env, sc.plant.mass, sc.initial.x1, sc.initial.x2, surface_step(sc))

@@ -79,6 +79,8 @@ class ArmMetrics:
     max_friction_prediction_error_n: float | None = None
     #: with a [task] only: the sliding study's block (hyforce_mj.arm.sliding)
     sliding: dict[str, Any] | None = None
+    #: the physics engine, on arm.engine = "drake" only ("drake"; absent: MuJoCo)
+    engine: str | None = None
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> ArmMetrics:
@@ -104,7 +106,7 @@ class ArmMetrics:
         return d
 
 
-_OPTIONAL = {"mu", "max_friction_prediction_error_n", "sliding"}  #: keys only some arm runs have
+_OPTIONAL = {"mu", "max_friction_prediction_error_n", "sliding", "engine"}  #: keys only some arm runs have
 
 
 @dataclass(frozen=True, slots=True)

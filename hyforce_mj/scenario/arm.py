@@ -26,6 +26,9 @@ friction_damping            2e-4               N*s/mm     damping b_t of the pla
                                                           (environment.mu > 0; see arm.contact)
 impratio                    1e4                -          MuJoCo's friction-to-normal impedance
                                                           ratio (environment.mu > 0)
+engine                      "mujoco"           -          physics engine: "mujoco" or "drake"
+                                                          (Drake's SAP point contact; the optional
+                                                          extra, see hyforce_mj.drake)
 ==========================  =================  =========  ==========================================
 """
 
@@ -40,6 +43,7 @@ from hyforce_mj.errors import ScenarioError
 
 ROBOT_NAMES: tuple[str, ...] = ("panda", "ur5")
 INERTIA_MODES: tuple[str, ...] = ("shaped", "natural")
+ENGINES: tuple[str, ...] = ("mujoco", "drake")
 #: plate surface point [mm] used when ``plate_position`` is not given (reachable, tool down)
 DEFAULT_PLATE_POSITION: dict[str, tuple[float, float, float]] = {
     "panda": (450.0, 0.0, 300.0),
@@ -64,6 +68,7 @@ class ArmConfig:
     posture_damping: float = 10.0
     friction_damping: float = 2e-4
     impratio: float = 1e4
+    engine: str = "mujoco"
 
     def __post_init__(self) -> None:
         _validate(self, "arm")
@@ -114,6 +119,9 @@ def _validate(c: ArmConfig, prefix: str) -> None:
     if c.inertia not in INERTIA_MODES:
         raise ScenarioError(f"{prefix}.inertia",
                             f"unknown inertia {c.inertia!r}; valid: {', '.join(INERTIA_MODES)}")
+    if c.engine not in ENGINES:
+        raise ScenarioError(f"{prefix}.engine",
+                            f"unknown engine {c.engine!r}; valid: {', '.join(ENGINES)}")
     if c.plate_position is not None:
         object.__setattr__(c, "plate_position", _vec3(prefix, "plate_position", c.plate_position))
     n = _vec3(prefix, "plate_normal", c.plate_normal)
@@ -145,7 +153,7 @@ def arm_config_from_dict(d: dict[str, Any], prefix: str = "arm") -> ArmConfig:
             hint = f"; did you mean {near[0]!r}?" if near else f"; valid: {', '.join(valid)}"
             raise ScenarioError(f"{prefix}.{key}", f"unknown key{hint}")
     kw = dict(d)
-    for key in ("robot", "inertia"):
+    for key in ("robot", "inertia", "engine"):
         if key in kw and not isinstance(kw[key], str):
             raise ScenarioError(f"{prefix}.{key}", f"expected a string, got {kw[key]!r}")
     tilt = kw.pop("plate_tilt_deg", None)
@@ -179,6 +187,9 @@ def check_friction(mu: float, config: ArmConfig, field: str = "environment.mu") 
         raise ScenarioError(field, f"must be finite and >= 0, got {mu!r}")
     if mu == 0.0:
         return
+    if config.engine == "drake":
+        raise ScenarioError(field, f"friction (mu = {mu:g} > 0) is not available on arm.engine = "
+                                   "'drake' (the Drake arm runs frictionless)")
     import mujoco  # (its smallest friction; a constant)
 
     if not mujoco.mjMINMU <= mu <= MAX_MU:
