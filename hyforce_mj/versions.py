@@ -9,6 +9,8 @@
   installed packages outside them; :func:`warn_untested` says so once per process, in one line
   per package, before anything runs (an upstream release outside the range would otherwise
   surface as an ``AttributeError`` deep in a run).
+* Drake (the ``[drake]`` extra, ``[arm] engine = "drake"``) is optional: locked
+  (``drake==1.51.1``), recorded (``"absent"`` without it), never required.
 """
 
 from __future__ import annotations
@@ -27,7 +29,7 @@ from packaging.version import InvalidVersion, Version
 LOCK = Path(__file__).with_name("lock.txt")
 DISTRIBUTION = "hyforce-mj"
 #: the packages whose versions a result records
-RECORDED = ("numpy", "mujoco", "pin", "scipy", "matplotlib", "example-robot-data")
+RECORDED = ("numpy", "mujoco", "pin", "scipy", "matplotlib", "example-robot-data", "drake")
 
 
 def _canon(name: str) -> str:

@@ -1,0 +1,117 @@
+"""The arm in Drake (issue 23 item 1): the engine key, the missing extra's one line, and, with
+pydrake installed (``-m drake``), the press test and ``compare --engine drake`` against their
+references.
+
+References: the press test's targets (ke, be) and SAP's implicit step (the start-of-step fit
+is biased by exactly ke*dt in be); the reduced model on the nominal case (max |dx1| within
+1 % of fd/ke, the same switch count, no bounce); the OSC's closed-form same-step prediction of
+SAP's force against Drake's ContactResults.
+"""
+
+from __future__ import annotations
+
+import builtins
+import json
+from pathlib import Path
+
+import pytest
+
+from hyforce_mj.cli import main
+from hyforce_mj.errors import InputError, ScenarioError
+from hyforce_mj.scenario import load
+from hyforce_mj.scenario.arm import ArmConfig, arm_config_from_dict, check_friction
+
+ARM = Path(__file__).resolve().parents[1] / "scenarios/arm_nominal.toml"
+
+
+def test_engine_key_is_validated() -> None:
+    assert ArmConfig().engine == "mujoco"
+    assert arm_config_from_dict({"engine": "drake"}).engine == "drake"
+    with pytest.raises(ScenarioError, match=r"^arm\.engine: unknown engine 'bullet'; valid: "
+                                            r"mujoco, drake$"):
+        arm_config_from_dict({"engine": "bullet"})
+    with pytest.raises(ScenarioError, match=r"^arm\.engine: expected a string"):
+        arm_config_from_dict({"engine": 1})
+    with pytest.raises(ScenarioError, match=r"^environment\.mu: .*not available on arm\.engine"):
+        check_friction(0.3, ArmConfig(engine="drake"))
+    check_friction(0.3, ArmConfig())  # MuJoCo's arm has friction
+    sc = load(ARM).with_values(arm={"engine": "drake"})
+    assert sc.arm.engine == "drake" and sc.raw["arm"]["engine"] == "drake"
+
+
+def _no_pydrake(monkeypatch: pytest.MonkeyPatch) -> None:
+    real = builtins.__import__
+
+    def fake(name: str, *args: object, **kw: object) -> object:
+        if name == "pydrake" or name.startswith("pydrake."):
+            raise ImportError("No module named 'pydrake'")
+        return real(name, *args, **kw)
+
+    monkeypatch.setattr(builtins, "__import__", fake)
+
+
+@pytest.mark.parametrize("argv", [["compare", str(ARM), "--engine", "drake"],
+                                  ["calibrate", "--ke", "10", "--be", "0.3", "--engine", "drake"]])
+def test_missing_extra_is_one_line(monkeypatch: pytest.MonkeyPatch,
+                                   capsys: pytest.CaptureFixture[str], argv: list[str]) -> None:
+    _no_pydrake(monkeypatch)
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err == ("hyforce: error: --engine: 'drake' needs Drake (pydrake), an optional extra: "
+                   'pip install ".[drake]"\n')
+
+
+def test_missing_extra_on_a_scenario_that_asks_for_drake(
+        monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+    from hyforce_mj.loop.run import run
+
+    _no_pydrake(monkeypatch)
+    sc = load(ARM).with_values(arm={"engine": "drake"}, run={"duration": 0.01})
+    with pytest.raises(InputError, match=r'^arm\.engine: .*pip install "\.\[drake\]"$'):
+        run(sc)
+    out = tmp_path / "o"
+    assert main(["run", str(ARM), "--engine", "drake", "--out", str(out)]) == 2
+    assert not out.exists()  # refused before anything is written
+
+
+@pytest.mark.drake
+def test_press_test_identifies_ke_be() -> None:
+    pytest.importorskip("pydrake")
+    from hyforce_mj.arm.calibration import press_plan, press_test
+    from hyforce_mj.drake.calibration import calibrate
+    from hyforce_mj.drake.plant import DrakeArmPlant
+
+    cal = calibrate("panda", 10.0, 0.3)
+    assert abs(cal.ke_error) < 1e-5 and abs(cal.be_error) < 1e-5  # (issue: 1e-3)
+    assert cal.residual_rms_n < 1e-4 and cal.n_samples > 1000
+    # the start-of-step state (ContactResults' depth) instead: be + ~ke*dt (SAP's implicit step;
+    # the rest of the bias goes into the fit through x2' - x2 = dt x1'')
+    cfg, x0, w1, w2, n = press_plan("panda", 10.0, 0.3, None, None, None, 5.0, None)
+    plant = DrakeArmPlant(cfg, 10.0, 0.3, mass=1.0, x1=x0)
+    start = press_test(plant, "panda", 10.0, 0.3, cfg.timestep, x0, w1, w2, n)
+    assert start.be_identified - 0.3 == pytest.approx(10.0 * cfg.timestep, rel=0.1)  # 0.00236
+
+
+@pytest.mark.drake
+def test_compare_engine_drake_on_the_nominal_case(tmp_path: Path,
+                                                  capsys: pytest.CaptureFixture[str]) -> None:
+    pytest.importorskip("pydrake")
+    out = tmp_path / "cmp.json"
+    assert main(["compare", str(ARM), "--engine", "drake", "--duration", "1.5", "--json",
+                 "--out", str(out)]) == 0
+    res = json.loads(out.read_text())
+    reduced = json.loads(capsys.readouterr().out)
+    assert res == reduced
+    assert set(res) >= {"max_dx_rel", "force_err_rel", "switches", "bounces",
+                        "switch_time_diff_max", "arm"}
+    assert res["max_dx_rel"] < 0.01  # the issue's target: within 1 % of fd/ke
+    assert res["force_err_rel"] < 0.01
+    assert res["switches"] == {"reduced": 1, "arm": 1}
+    assert res["bounces"] == {"reduced": 0, "arm": 0}
+    assert res["switch_time_diff_max"] < 1e-3
+    assert res["impact_velocity"]["arm"] == pytest.approx(2.5482, abs=1e-3)  # the paper's 2.55
+    arm = res["arm"]
+    assert arm["engine"] == "drake" and arm["plant_mass"] == 1.0
+    # the OSC's closed form predicts SAP's force in the same step
+    assert arm["max_force_prediction_error_n"] < 1e-6
+    assert arm["physics_steps"] == 6000 and arm["saturated_steps"] == 0
