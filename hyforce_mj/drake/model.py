@@ -28,7 +28,7 @@ from __future__ import annotations
 import logging
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 import pinocchio as pin
@@ -157,7 +157,8 @@ def build_drake_world(config: ArmConfig, ke: float, be: float) -> DrakeWorld:
     rot = plate_rotation(np.asarray(config.plate_normal))
     p = np.array([mm_to_m(v) for v in config.plate_point])
     centre = p - rot[:, 2] * PLATE_HALF_SIZE[2]
-    plant.RegisterCollisionGeometry(plant.world_body(), RigidTransform(RotationMatrix(rot), centre),
+    pose = RigidTransform(RotationMatrix(rot), cast(Any, centre))
+    plant.RegisterCollisionGeometry(plant.world_body(), pose,
                                     Box(*(2.0 * h for h in PLATE_HALF_SIZE)), "plate", props)
     plant.SetUseSampledOutputPorts(False)
     plant.Finalize()
