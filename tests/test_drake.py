@@ -39,6 +39,17 @@ def test_engine_key_is_validated() -> None:
     assert sc.arm.engine == "drake" and sc.raw["arm"]["engine"] == "drake"
 
 
+def test_engine_flag_sets_the_key_on_arm_runs_only() -> None:
+    from hyforce_mj.cli.args import with_engine
+
+    red = load("paper_nominal")
+    assert with_engine(red, "drake") is red  # a reduced run has no engine (nothing checked)
+    arm = with_engine(red, "mujoco", "arm")  # compare: the arm's section is made
+    assert arm.arm.engine == "mujoco" and arm.plant.kind == "reduced"
+    nominal = load(ARM)
+    assert with_engine(nominal, None) is nominal and with_engine(nominal, "mujoco") is nominal
+
+
 def _no_pydrake(monkeypatch: pytest.MonkeyPatch) -> None:
     real = builtins.__import__
 
