@@ -50,6 +50,28 @@ def test_engine_flag_sets_the_key_on_arm_runs_only() -> None:
     assert with_engine(nominal, None) is nominal and with_engine(nominal, "mujoco") is nominal
 
 
+def test_surface_law_adapter() -> None:
+    """environment.model / dissipation (the reduced model's Hunt-Crossley keys) read where a
+    scenario has them; Kelvin-Voigt otherwise; what an engine cannot run refused in one line."""
+    from types import SimpleNamespace
+
+    from hyforce_mj.drake.contact import SurfaceLaw, surface_law
+
+    env = load(ARM).environment  # no model key: Kelvin-Voigt
+    assert surface_law(env, "mujoco") == SurfaceLaw("kelvin_voigt", 10.0, 0.3, 0.0)
+    hc = SimpleNamespace(ke=10.0, be=0.3, model="hunt_crossley", dissipation=0.02)
+    law = surface_law(hc)
+    assert law == SurfaceLaw("hunt_crossley", 10.0, 0.3, 0.02)
+    assert law.force(0.5, 2.0) == pytest.approx(10.0 * 0.5 * (1 + 0.02 * 2.0))
+    assert law.force(0.5, -100.0) == 0.0 and law.force(-0.1, 0.0) == 0.0
+    with pytest.raises(ScenarioError, match=r"^environment\.model: 'hunt_crossley' is not "
+                                            r"available on arm\.engine = 'mujoco'"):
+        surface_law(hc, "mujoco")
+    with pytest.raises(ScenarioError, match=r"^environment\.model: 'hydroelastic' is not "
+                                            r"available on the Drake arm"):
+        surface_law(SimpleNamespace(ke=10.0, be=0.3, model="hydroelastic"))
+
+
 def _no_pydrake(monkeypatch: pytest.MonkeyPatch) -> None:
     real = builtins.__import__
 
@@ -126,3 +148,37 @@ def test_compare_engine_drake_on_the_nominal_case(tmp_path: Path,
     # the OSC's closed form predicts SAP's force in the same step
     assert arm["max_force_prediction_error_n"] < 1e-6
     assert arm["physics_steps"] == 6000 and arm["saturated_steps"] == 0
+
+
+@pytest.mark.drake
+def test_hunt_crossley_on_the_shaped_drake_arm() -> None:
+    """Drake's native Hunt-Crossley point contact: the shaped arm's press, the same-step force
+    of the OSC's quadratic against ContactResults, and f = ke x1 (1 + d x2) identified from the
+    end-of-step state (independent reference: the law's parameters)."""
+    pytest.importorskip("pydrake")
+    import math
+
+    import numpy as np
+
+    from hyforce_mj.arm.calibration import press_plan
+    from hyforce_mj.drake.contact import SurfaceLaw
+    from hyforce_mj.drake.plant import DrakeArmPlant
+
+    cfg, x0, w1, w2, n = press_plan("panda", 10.0, 0.3, None, 0.3, None, 5.0, None)
+    plant = DrakeArmPlant(cfg, 10.0, 0.3, mass=1.0, x1=x0,
+                          law=SurfaceLaw("hunt_crossley", 10.0, 0.3, 0.02))
+    rows, s, dt = [], plant.state(), cfg.timestep
+    for i in range(n):
+        xd = x0 * (1 + 0.2 * math.sin(w1 * s.t) + 0.2 * math.sin(w2 * s.t))
+        vd = x0 * (0.2 * w1 * math.cos(w1 * s.t) + 0.2 * w2 * math.cos(w2 * s.t))
+        plant.step(s.fc + 400.0 * (xd - s.x1) + 40.0 * (vd - s.x2), dt)
+        e = plant.state()
+        if i * dt > 0.1 and s.x1 > 0.0:
+            rows.append((e.x1, e.x2, plant.last_applied_force))
+        s = e
+    r = np.array(rows)
+    (k, kd), *_ = np.linalg.lstsq(np.column_stack([r[:, 0], r[:, 0] * r[:, 1]]), r[:, 2],
+                                  rcond=None)
+    assert k == pytest.approx(10.0, rel=1e-5) and kd / k == pytest.approx(0.02, rel=1e-5)
+    assert np.ptp(r[:, 1]) > 5.0  # the rate was excited (mm/s)
+    assert plant.metrics()["max_force_prediction_error_n"] < 1e-6

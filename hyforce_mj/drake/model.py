@@ -129,15 +129,29 @@ def contact_properties(ke: float, be: float) -> ProximityProperties:
     return props
 
 
-def build_drake_world(config: ArmConfig, ke: float, be: float) -> DrakeWorld:
-    """Drake's plant for ``config`` with the plate's Kelvin-Voigt law ke [N/mm], be [N*s/mm],
-    and the Pinocchio model; the joint order is checked to be the same in both."""
+def hunt_crossley_properties(ke: float, dissipation: float) -> ProximityProperties:
+    """One geometry's half of a Hunt-Crossley contact ``f = ke x1 (1 + d x2)``: ke [N/mm], d
+    [s/mm] (stiffness 2 ke, dissipation d: equal stiffnesses average the dissipations)."""
+    props = ProximityProperties()
+    AddContactMaterial(dissipation=dissipation * 1e3, point_stiffness=2.0 * stiffness_to_si(ke),
+                       friction=CoulombFriction(0.0, 0.0), properties=props)
+    return props
+
+
+def build_drake_world(config: ArmConfig, ke: float, be: float,
+                      dissipation: float | None = None) -> DrakeWorld:
+    """Drake's plant for ``config`` with the plate's Kelvin-Voigt law ke [N/mm], be [N*s/mm]
+    (SAP), or with ``dissipation`` d [s/mm] the Hunt-Crossley law ``ke x1 (1 + d x2)`` (the
+    ``kSimilar`` approximation, :mod:`hyforce_mj.drake.contact`), and the Pinocchio model; the
+    joint order is checked to be the same in both."""
     spec = ROBOTS[config.robot]
     urdf = processed_urdf(config.robot)
     text = drake_urdf(urdf)
     builder = DiagramBuilder()
     plant, _ = AddMultibodyPlantSceneGraph(builder, config.timestep)
-    plant.set_discrete_contact_approximation(DiscreteContactApproximation.kSap)
+    plant.set_discrete_contact_approximation(DiscreteContactApproximation.kSap
+                                             if dissipation is None else
+                                             DiscreteContactApproximation.kSimilar)
     plant.set_contact_model(ContactModel.kPoint)
     plant.set_sap_near_rigid_threshold(0.0)
     log = logging.getLogger("drake")
@@ -150,7 +164,8 @@ def build_drake_world(config: ArmConfig, ke: float, be: float) -> DrakeWorld:
     base = _root_link(text)
     if base != "world":
         plant.WeldFrames(plant.world_frame(), plant.GetBodyByName(base).body_frame())
-    props = contact_properties(ke, be)
+    props = (contact_properties(ke, be) if dissipation is None
+             else hunt_crossley_properties(ke, dissipation))
     r = mm_to_m(config.tip_radius)
     plant.RegisterCollisionGeometry(plant.GetBodyByName(TIP), RigidTransform(), Sphere(r), "tip",
                                     props)

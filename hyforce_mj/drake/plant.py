@@ -35,6 +35,7 @@ from __future__ import annotations
 import math
 from typing import Any, cast
 
+import mujoco
 import numpy as np
 
 from hyforce_mj.arm.model import World
@@ -46,6 +47,7 @@ from hyforce_mj.sim.plant import Capabilities, PlantState
 from hyforce_mj.units import damping_to_si, m_to_mm, mass_from_si, mass_to_si, stiffness_to_si
 from hyforce_mj.versions import warn_untested
 
+from .contact import SurfaceLaw
 from .model import DrakeWorld, build_drake_world
 
 ENGINE = "drake"
@@ -59,30 +61,69 @@ class DrakeOSC(OSC):
     / (c dt)`` whenever the tip penetrates at the start of the step (Drake's point contact
     exists only then)."""
 
-    def __init__(self, world: DrakeWorld, config: ArmConfig, mass_kg: float, ke: float,
-                 be: float) -> None:
+    def __init__(self, world: DrakeWorld, config: ArmConfig, mass_kg: float, law: SurfaceLaw
+                 ) -> None:
         super().__init__(cast(World, world), config, mass_kg)
         self._dw = world
         self.x1_si = 0.0  #: penetration at the current state [m]
-        self.set_surface(ke, be)
+        self.x2_si = 0.0  #: its rate [m/s]
+        self.set_surface(law)
 
-    def set_surface(self, ke: float, be: float) -> None:
-        """The plate's law ke [N/mm], be [N*s/mm] (the contact terms of the next prepare)."""
-        self.k_si = stiffness_to_si(ke)
-        self.c_si = damping_to_si(be) + self._dw.timestep * self.k_si
+    def set_surface(self, law: SurfaceLaw) -> None:
+        """The plate's law (the contact terms of the next prepare)."""
+        self.law = law
+        self.hunt_crossley = law.model == "hunt_crossley"
+        self.k_si = stiffness_to_si(law.ke)
+        self.d_si = law.dissipation * 1e3  # [s/m]
+        self.c_si = damping_to_si(law.be) + self._dw.timestep * self.k_si
 
     def prepare(self) -> None:
         """Pinocchio terms at the joint state, then Drake's contact terms."""
         super().prepare()  # no MuJoCo rows: contact = other_constraints = False
         w = self._dw
         self.x1_si = x1 = w.tip_radius - float(w.plate_normal @ (self.p - w.plate_point))
+        self.x2_si = x2 = float(self.e3 @ self.pdot)
         if x1 > 0.0:
             self.contact = True
             np.matmul(-self.e3, self.jac[:3], out=self.jc)
-            x2 = float(self.e3 @ self.pdot)
+            if self.hunt_crossley:  # force() solves its quadratic; R = 0 keeps denom = beta/dt
+                self.r_c = self.aref = 0.0
+                return
             cdt = self.c_si * w.timestep
             self.r_c = 1.0 / cdt
             self.aref = (self.k_si * x1 + self.c_si * x2) / cdt
+
+    def force(self, u: float) -> float:
+        """Drake's contact force [N] in the step under command u. Kelvin-Voigt: the OSC's closed
+        form; Hunt-Crossley: with the end-of-step rate ``y = alpha - beta f`` (``alpha = x2 -
+        dt (g_0 + g_u u)``, ``beta = dt (denom - R)``), ``f = k (x1 + dt y)(1 + d y)`` is a
+        quadratic in y (its root nearest the linear one), 0 where a factor is negative."""
+        if not self.hunt_crossley or not self.contact:
+            return super().force(u)
+        if not self.fresh:
+            self.compute()
+        dt, k, d, x1 = self._dw.timestep, self.k_si, self.d_si, self.x1_si
+        alpha = self.x2_si - dt * (self.g_0 + self.g_u * u)
+        beta = dt * (self.denom - self.r_c)
+        a2, b2, c2 = beta * k * d * dt, 1.0 + beta * k * (dt + d * x1), beta * k * x1 - alpha
+        y = -2.0 * c2 / (b2 + math.sqrt(max(b2 * b2 - 4.0 * a2 * c2, 0.0)))
+        pen, rate = x1 + dt * y, 1.0 + d * y
+        return k * pen * rate if pen > 0.0 and rate > 0.0 else 0.0
+
+    def torque_into(self, out: np.ndarray, u: float) -> float:
+        """The joint torques [N*m] for command u [N] into ``out`` (shaped: Drake's force of
+        :meth:`force` cancelled in the same step); return that force [N]."""
+        if not self.hunt_crossley:
+            return super().torque_into(out, u)
+        if not self.fresh:
+            self.compute()
+        mujoco.mju_addScl(out, self.base, self.tau_u, u)
+        if not self.contact:
+            return 0.0
+        f = self.force(u)
+        if self.shaped and f != 0.0:
+            mujoco.mju_addToScl(out, self.tau_s, -f)
+        return f
 
 
 class DrakeArmPlant:
@@ -95,7 +136,8 @@ class DrakeArmPlant:
 
     def __init__(self, config: ArmConfig, ke: float, be: float, mass: float = 1.0,
                  x1: float = -1.0, x2: float = 0.0, mu: float = 0.0, task: Any = None,
-                 wrist: bool = False, tare: bool = False, surface_step: Any = None) -> None:
+                 wrist: bool = False, tare: bool = False, surface_step: Any = None,
+                 law: SurfaceLaw | None = None) -> None:
         check_inputs(config, ke, be, mass, x1, x2)
         for key, given in (("environment.mu", mu != 0.0), ("task", task is not None),
                            ("sensor.source", wrist), ("environment.step", surface_step is not None)):
@@ -104,14 +146,17 @@ class DrakeArmPlant:
         warn_untested()
         self.config = config
         self.ke, self.be, self.mu = ke, be, 0.0
+        #: the plate's law (default Kelvin-Voigt ke, be; see hyforce_mj.drake.contact)
+        self.law = law = law if law is not None else SurfaceLaw("kelvin_voigt", ke, be)
         self.capabilities = Capabilities(metrics=self.metrics)
-        self.world = w = build_drake_world(config, ke, be)
+        hc = law.model == "hunt_crossley"
+        self.world = w = build_drake_world(config, ke, be, law.dissipation if hc else None)
         q, v = start_state(cast(World, w), config, x1, x2)
         self._nq = len(q)
         state = w.mj_data
         state.qpos[:], state.qvel[:] = q, v
         w.plant.SetPositionsAndVelocities(w.plant_context, np.concatenate([q, v]))
-        self.osc = DrakeOSC(w, config, mass_to_si(mass), ke, be)
+        self.osc = DrakeOSC(w, config, mass_to_si(mass), law)
         self.osc.prepare()
         self.osc.set_reference()
         self.natural_mass_kg = self.osc.natural_mass()
@@ -142,7 +187,7 @@ class DrakeArmPlant:
         if self._stepped:
             fc = self._applied
         else:
-            fc = max(0.0, self.ke * x1 + self.be * x2) if x1 > 0.0 else 0.0
+            fc = self.law.force(x1, x2)
         return PlantState(self._time, x1, x2, fc)
 
     def step(self, u: float, dt: float) -> None:

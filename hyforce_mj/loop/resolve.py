@@ -79,19 +79,24 @@ def make_plant(sc: Scenario, kind: str | None = None) -> tuple[StepPlant, float]
     kind = kind or sc.plant.kind
     if kind == "arm":
         from ..arm.plant import ArmPlant
+        from ..drake.contact import surface_law
 
+        # the plate's law (environment.model where the scenario has it: MuJoCo runs
+        # Kelvin-Voigt only, refused otherwise in one line)
+        law = surface_law(sc.environment, sc.arm.engine)
         cls: Any = ArmPlant
+        extra: dict[str, Any] = {}
         if sc.arm.engine == "drake":  # the same plant protocol in Drake (optional extra)
             from ..drake import require
 
             require()
             from ..drake.plant import DrakeArmPlant
 
-            cls = DrakeArmPlant
+            cls, extra = DrakeArmPlant, {"law": law}
         arm = cls(sc.arm, ke=sc.environment.ke, be=sc.environment.be, mass=sc.plant.mass,
                   x1=sc.initial.x1, x2=sc.initial.x2, mu=sc.environment.mu, task=sc.task,
                   wrist=sc.sensor.source == "wrist", tare=sc.sensor.tare,
-                  surface_step=sc.environment.step)
+                  surface_step=sc.environment.step, **extra)
         period = sc.noise.sample_time if sc.noise.sample_time > 0 else sc.arm.control_period
         return arm, period
     plant = ReducedPlant(sc.env, sc.plant.mass, sc.initial.x1, sc.initial.x2, surface_step(sc))
