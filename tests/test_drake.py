@@ -67,9 +67,16 @@ def test_surface_law_adapter() -> None:
     with pytest.raises(ScenarioError, match=r"^environment\.model: 'hunt_crossley' is not "
                                             r"available on arm\.engine = 'mujoco'"):
         surface_law(hc, "mujoco")
-    with pytest.raises(ScenarioError, match=r"^environment\.model: 'hydroelastic' is not "
+    with pytest.raises(ScenarioError, match=r"^environment\.model: 'bristle' is not "
                                             r"available on the Drake arm"):
+        surface_law(SimpleNamespace(ke=10.0, be=0.3, model="bristle"))
+    with pytest.raises(ScenarioError, match=r"^environment\.hydroelastic_modulus: must be a "
+                                            r"number > 0 with model = 'hydroelastic', got None"):
         surface_law(SimpleNamespace(ke=10.0, be=0.3, model="hydroelastic"))
+    hy = SimpleNamespace(ke=10.0, be=0.3, model="hydroelastic", dissipation=0.0,
+                         hydroelastic_modulus=3.0, slab_thickness=10.0)
+    law = surface_law(hy, "drake", tip_radius=20.0)
+    assert law.force(0.5, 0.0) == pytest.approx(0.3 * 3.141592653589793 * 0.25 * (20 - 0.5 / 3))
 
 
 def _no_pydrake(monkeypatch: pytest.MonkeyPatch) -> None:
@@ -181,4 +188,28 @@ def test_hunt_crossley_on_the_shaped_drake_arm() -> None:
                                   rcond=None)
     assert k == pytest.approx(10.0, rel=1e-5) and kd / k == pytest.approx(0.02, rel=1e-5)
     assert np.ptp(r[:, 1]) > 5.0  # the rate was excited (mm/s)
+    assert plant.metrics()["max_force_prediction_error_n"] < 1e-6
+
+
+@pytest.mark.drake
+def test_hydroelastic_plate_on_the_shaped_drake_arm() -> None:
+    """A rigid tip sphere on a compliant-hydroelastic half-space (E = 3.21 N/mm^2, h = 10 mm,
+    d = 0.02 s/mm): Drake's force within 2 % of the closed form (E/h) pi x1^2 (r - x1/3)
+    (1 + d x2) of the end-of-step state (the sphere's mesh), the same-step force of the fixed
+    point within 1e-6 N of Drake's."""
+    pytest.importorskip("pydrake")
+    from dataclasses import replace
+
+    from hyforce_mj.drake.contact import SurfaceLaw
+    from hyforce_mj.drake.plant import DrakeArmPlant
+
+    cfg = replace(ArmConfig(), control_period=ArmConfig().timestep)
+    law = SurfaceLaw("hydroelastic", 10.0, 0.3, 0.02, 3.21, 10.0, cfg.tip_radius)
+    plant = DrakeArmPlant(cfg, 10.0, 0.3, mass=1.0, x1=0.4, law=law)
+    errs = []
+    for _ in range(120):  # pushed from 0.4 mm with u = 6 N: in and back, damped
+        plant.step(6.0, cfg.timestep)
+        s = plant.state()
+        errs.append(abs(s.fc / law.force(s.x1, s.x2) - 1.0))
+    assert 0.4 < s.x1 < 0.9 and max(errs) < 0.02
     assert plant.metrics()["max_force_prediction_error_n"] < 1e-6

@@ -32,7 +32,15 @@ from typing import Any, cast
 
 import numpy as np
 import pinocchio as pin
-from pydrake.geometry import AddContactMaterial, Box, ProximityProperties, Sphere
+from pydrake.geometry import (
+    AddCompliantHydroelasticPropertiesForHalfSpace,
+    AddContactMaterial,
+    AddRigidHydroelasticProperties,
+    Box,
+    HalfSpace,
+    ProximityProperties,
+    Sphere,
+)
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import (
@@ -46,6 +54,8 @@ from pydrake.systems.framework import DiagramBuilder
 from hyforce_mj.arm.model import PLATE_HALF_SIZE, ROBOTS, TIP, plate_rotation, processed_urdf
 from hyforce_mj.scenario.arm import ArmConfig
 from hyforce_mj.units import damping_to_si, mm_to_m, stiffness_to_si
+
+from .contact import SurfaceLaw
 
 
 @dataclass
@@ -138,43 +148,77 @@ def hunt_crossley_properties(ke: float, dissipation: float) -> ProximityProperti
     return props
 
 
-def build_drake_world(config: ArmConfig, ke: float, be: float,
-                      dissipation: float | None = None) -> DrakeWorld:
-    """Drake's plant for ``config`` with the plate's Kelvin-Voigt law ke [N/mm], be [N*s/mm]
-    (SAP), or with ``dissipation`` d [s/mm] the Hunt-Crossley law ``ke x1 (1 + d x2)`` (the
-    ``kSimilar`` approximation, :mod:`hyforce_mj.drake.contact`), and the Pinocchio model; the
-    joint order is checked to be the same in both."""
+TIP_MESH_RESOLUTION = 1.0 / 40.0  #: the rigid-hydroelastic tip sphere's mesh size / radius
+
+
+def hydroelastic_properties(law: SurfaceLaw, radius: float
+                            ) -> tuple[ProximityProperties, ProximityProperties]:
+    """The tip's rigid-hydroelastic properties (mesh resolution ``radius/40`` [m]) and the
+    plate's compliant half-space ones (E [N/mm^2] -> Pa, h [mm] -> m, Hunt-Crossley d [s/mm]
+    -> s/m), both frictionless."""
+    tip = ProximityProperties()
+    AddRigidHydroelasticProperties(radius * TIP_MESH_RESOLUTION, tip)
+    AddContactMaterial(dissipation=0.0, friction=CoulombFriction(0.0, 0.0), properties=tip)
+    plate = ProximityProperties()
+    AddCompliantHydroelasticPropertiesForHalfSpace(mm_to_m(law.slab_thickness),
+                                                   law.hydroelastic_modulus * 1e6, plate)
+    AddContactMaterial(dissipation=law.dissipation * 1e3, friction=CoulombFriction(0.0, 0.0),
+                       properties=plate)
+    return tip, plate
+
+
+def build_drake_world(config: ArmConfig, law: SurfaceLaw) -> DrakeWorld:
+    """Drake's plant for ``config`` with the plate's ``law`` (:mod:`hyforce_mj.drake.contact`):
+    Kelvin-Voigt ke [N/mm], be [N*s/mm] (SAP, point contact), Hunt-Crossley (``kSimilar``, point
+    contact), hydroelastic (``kSimilar``, a compliant half-space plate under a rigid tip
+    sphere); and the Pinocchio model; the joint order is checked to be the same in both."""
     spec = ROBOTS[config.robot]
     urdf = processed_urdf(config.robot)
     text = drake_urdf(urdf)
     builder = DiagramBuilder()
     plant, _ = AddMultibodyPlantSceneGraph(builder, config.timestep)
     plant.set_discrete_contact_approximation(DiscreteContactApproximation.kSap
-                                             if dissipation is None else
+                                             if law.model == "kelvin_voigt" else
                                              DiscreteContactApproximation.kSimilar)
-    plant.set_contact_model(ContactModel.kPoint)
+    plant.set_contact_model(ContactModel.kHydroelastic if law.model == "hydroelastic"
+                            else ContactModel.kPoint)
     plant.set_sap_near_rigid_threshold(0.0)
     log = logging.getLogger("drake")
     level = log.level
-    log.setLevel(logging.ERROR)  # the URDF's unsupported tags (transmissions, ...)
+    # Drake's warnings here: the URDF's unsupported tags (transmissions, ...), and that a rigid
+    # half space has no deformable contact (the hydroelastic plate is compliant; no
+    # deformable body exists)
+    log.setLevel(logging.ERROR)
     try:
-        Parser(plant).AddModelsFromString(text, "urdf")
+        return _build(config, law, builder, plant, spec, urdf, text)
     finally:
         log.setLevel(level)
+
+
+def _build(config: ArmConfig, law: SurfaceLaw, builder: Any, plant: Any, spec: Any, urdf: str,
+           text: str) -> DrakeWorld:
+    Parser(plant).AddModelsFromString(text, "urdf")
     base = _root_link(text)
     if base != "world":
         plant.WeldFrames(plant.world_frame(), plant.GetBodyByName(base).body_frame())
-    props = (contact_properties(ke, be) if dissipation is None
-             else hunt_crossley_properties(ke, dissipation))
     r = mm_to_m(config.tip_radius)
-    plant.RegisterCollisionGeometry(plant.GetBodyByName(TIP), RigidTransform(), Sphere(r), "tip",
-                                    props)
     rot = plate_rotation(np.asarray(config.plate_normal))
     p = np.array([mm_to_m(v) for v in config.plate_point])
-    centre = p - rot[:, 2] * PLATE_HALF_SIZE[2]
-    pose = RigidTransform(RotationMatrix(rot), cast(Any, centre))
-    plant.RegisterCollisionGeometry(plant.world_body(), pose,
-                                    Box(*(2.0 * h for h in PLATE_HALF_SIZE)), "plate", props)
+    tip = plant.GetBodyByName(TIP)
+    if law.model == "hydroelastic":
+        tip_props, plate_props = hydroelastic_properties(law, r)
+        plant.RegisterCollisionGeometry(tip, RigidTransform(), Sphere(r), "tip", tip_props)
+        half = HalfSpace.MakePose(cast(Any, rot[:, 2]), cast(Any, p))  # surface through p
+        plant.RegisterCollisionGeometry(plant.world_body(), half, HalfSpace(), "plate",
+                                        plate_props)
+    else:
+        props = (contact_properties(law.ke, law.be) if law.model == "kelvin_voigt"
+                 else hunt_crossley_properties(law.ke, law.dissipation))
+        plant.RegisterCollisionGeometry(tip, RigidTransform(), Sphere(r), "tip", props)
+        centre = p - rot[:, 2] * PLATE_HALF_SIZE[2]
+        pose = RigidTransform(RotationMatrix(rot), cast(Any, centre))
+        plant.RegisterCollisionGeometry(plant.world_body(), pose,
+                                        Box(*(2.0 * h for h in PLATE_HALF_SIZE)), "plate", props)
     plant.SetUseSampledOutputPorts(False)
     plant.Finalize()
     diagram = builder.Build()

@@ -33,6 +33,7 @@ refused in one line naming its key).
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from typing import Any, cast
 
 import mujoco
@@ -51,6 +52,8 @@ from .contact import SurfaceLaw
 from .model import DrakeWorld, build_drake_world
 
 ENGINE = "drake"
+ITERATIONS = 8  #: most Drake solves per physics step for the hydroelastic plate's force
+ITERATION_TOL = 1e-9  #: [N] the fixed point's tolerance (contraction ~ c dt / m_true per solve)
 _ONLY = "is not available on arm.engine = 'drake' (MuJoCo's arm has it)"
 
 
@@ -73,6 +76,8 @@ class DrakeOSC(OSC):
         """The plate's law (the contact terms of the next prepare)."""
         self.law = law
         self.hunt_crossley = law.model == "hunt_crossley"
+        #: hydroelastic: no closed form, the plant iterates Drake's own step (torque_with)
+        self.iterate = law.model == "hydroelastic"
         self.k_si = stiffness_to_si(law.ke)
         self.d_si = law.dissipation * 1e3  # [s/m]
         self.c_si = damping_to_si(law.be) + self._dw.timestep * self.k_si
@@ -86,7 +91,7 @@ class DrakeOSC(OSC):
         if x1 > 0.0:
             self.contact = True
             np.matmul(-self.e3, self.jac[:3], out=self.jc)
-            if self.hunt_crossley:  # force() solves its quadratic; R = 0 keeps denom = beta/dt
+            if self.hunt_crossley or self.iterate:  # R = 0 keeps denom = beta/dt (force())
                 self.r_c = self.aref = 0.0
                 return
             cdt = self.c_si * w.timestep
@@ -109,6 +114,15 @@ class DrakeOSC(OSC):
         y = -2.0 * c2 / (b2 + math.sqrt(max(b2 * b2 - 4.0 * a2 * c2, 0.0)))
         pen, rate = x1 + dt * y, 1.0 + d * y
         return k * pen * rate if pen > 0.0 and rate > 0.0 else 0.0
+
+    def torque_with(self, out: np.ndarray, u: float, f: float) -> None:
+        """The joint torques [N*m] for command u [N] with the contact force f [N] cancelled
+        (shaped; natural: f unused) into ``out``."""
+        if not self.fresh:
+            self.compute()
+        mujoco.mju_addScl(out, self.base, self.tau_u, u)
+        if self.shaped and self.contact and f != 0.0:
+            mujoco.mju_addToScl(out, self.tau_s, -f)
 
     def torque_into(self, out: np.ndarray, u: float) -> float:
         """The joint torques [N*m] for command u [N] into ``out`` (shaped: Drake's force of
@@ -149,8 +163,9 @@ class DrakeArmPlant:
         #: the plate's law (default Kelvin-Voigt ke, be; see hyforce_mj.drake.contact)
         self.law = law = law if law is not None else SurfaceLaw("kelvin_voigt", ke, be)
         self.capabilities = Capabilities(metrics=self.metrics)
-        hc = law.model == "hunt_crossley"
-        self.world = w = build_drake_world(config, ke, be, law.dissipation if hc else None)
+        if law.model == "hydroelastic" and law.tip_radius != config.tip_radius:
+            law = self.law = replace(law, tip_radius=config.tip_radius)
+        self.world = w = build_drake_world(config, law)
         q, v = start_state(cast(World, w), config, x1, x2)
         self._nq = len(q)
         state = w.mj_data
@@ -210,21 +225,28 @@ class DrakeArmPlant:
         force; 1 if the arm diverged (x1 > 0.9 r or a non-finite state), else 0."""
         w, o = self.world, self.osc
         plant, pc = w.plant, w.plant_context
-        tau, ratio, peak, lim = self._tau, self._ratio, self._peak, w.tau_limit
+        tau = self._tau
         qpos, qvel, nq = w.mj_data.qpos, w.mj_data.qvel, self._nq
         normal, e6, np_min, ts = w.plate_normal, o.e6, self._np_min, self.config.timestep
         for _ in range(n):
-            f = o.torque_into(tau, u)
-            np.abs(tau, out=ratio)
-            np.divide(ratio, lim, out=ratio)
-            np.maximum(peak, ratio, out=peak)
-            if max(ratio.tolist()) > 1.0:
-                self._saturated += 1
-                np.clip(tau, -lim, lim, out=tau)
+            if o.iterate and o.contact:  # hydroelastic: Drake's own force, to a fixed point
+                f, fa = self._applied, math.inf
+                for _ in range(ITERATIONS):
+                    o.torque_with(tau, u, f)
+                    self._clip(tau)
+                    self._force_port.FixValue(pc, tau)
+                    fa = self._normal_force(self._contact_port.Eval(pc))
+                    if abs(fa - f) <= ITERATION_TOL:
+                        break
+                    f = fa
+                self._count(tau, clipped=True)
+            else:
+                f = o.torque_into(tau, u)
+                self._count(tau)
+                self._force_port.FixValue(pc, tau)
+                fa = self._normal_force(self._contact_port.Eval(pc))
             if np.any(qpos < w.q_lower) or np.any(qpos > w.q_upper):
                 self._other += 1  # a joint past its limit: SAP's limit constraint acts
-            self._force_port.FixValue(pc, tau)
-            fa = self._normal_force(self._contact_port.Eval(pc))
             self._applied = fa
             if o.contact or fa != 0.0:
                 self._f_err = max(self._f_err, abs(fa - f))
@@ -240,15 +262,35 @@ class DrakeArmPlant:
                 return 1
         return 0
 
+    def _clip(self, tau: np.ndarray) -> None:
+        lim = self.world.tau_limit
+        np.clip(tau, -lim, lim, out=tau)
+
+    def _count(self, tau: np.ndarray, clipped: bool = False) -> None:
+        """Peak torque ratios and saturated steps of this step's torque (clipped here unless
+        ``clipped``)."""
+        ratio, lim = self._ratio, self.world.tau_limit
+        np.abs(tau, out=ratio)
+        np.divide(ratio, lim, out=ratio)
+        np.maximum(self._peak, ratio, out=self._peak)
+        top = max(ratio.tolist())
+        if top >= 1.0 if clipped else top > 1.0:
+            self._saturated += 1
+            if not clipped:
+                self._clip(tau)
+
     def _normal_force(self, results: Any) -> float:
-        """The normal force [N] of the plate on the tip in the step (the pairs' forces along n)."""
+        """The normal force [N] of the plate on the tip in the step (the pairs' or the
+        hydroelastic surfaces' forces along n)."""
         n = self.world.plate_normal
         total = 0.0
         for i in range(results.num_point_pair_contacts()):
             info = results.point_pair_contact_info(i)
             # contact_force: on body B, at the contact point; B may be the tip or the world
-            fb = float(n @ info.contact_force())
-            total += abs(fb)
+            total += abs(float(n @ info.contact_force()))
+        for i in range(results.num_hydroelastic_contacts()):
+            info = results.hydroelastic_contact_info(i)
+            total += abs(float(n @ info.F_Ac_W().translational()))
         return total
 
     # -- what the Python loop and ArmPlant also offer ----------------------------------------

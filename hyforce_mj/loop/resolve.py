@@ -83,7 +83,7 @@ def make_plant(sc: Scenario, kind: str | None = None) -> tuple[StepPlant, float]
 
         # the plate's law (environment.model where the scenario has it: MuJoCo runs
         # Kelvin-Voigt only, refused otherwise in one line)
-        law = surface_law(sc.environment, sc.arm.engine)
+        law = surface_law(sc.environment, sc.arm.engine, sc.arm.tip_radius)
         cls: Any = ArmPlant
         extra: dict[str, Any] = {}
         if sc.arm.engine == "drake":  # the same plant protocol in Drake (optional extra)
