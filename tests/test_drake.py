@@ -205,11 +205,14 @@ def test_hydroelastic_plate_on_the_shaped_drake_arm() -> None:
 
     cfg = replace(ArmConfig(), control_period=ArmConfig().timestep)
     law = SurfaceLaw("hydroelastic", 10.0, 0.3, 0.02, 3.21, 10.0, cfg.tip_radius)
-    plant = DrakeArmPlant(cfg, 10.0, 0.3, mass=1.0, x1=0.4, law=law)
-    errs = []
-    for _ in range(120):  # pushed from 0.4 mm with u = 6 N: in and back, damped
+    plant = DrakeArmPlant(cfg, 10.0, 0.3, mass=0.005, x1=0.4, law=law)  # a 5 kg plant
+    errs, x1, x2 = [], [], []
+    for _ in range(120):  # pushed in from 0.4 mm at rest with u = 6 N (3.2 N at the start)
         plant.step(6.0, cfg.timestep)
         s = plant.state()
         errs.append(abs(s.fc / law.force(s.x1, s.x2) - 1.0))
-    assert 0.4 < s.x1 < 0.9 and max(errs) < 0.02
+        x1.append(s.x1)
+        x2.append(s.x2)
+    assert max(x1) - min(x1) > 0.1 and max(x2) > 5.0  # mm, mm/s: the law seen over a range
+    assert max(errs) < 0.02
     assert plant.metrics()["max_force_prediction_error_n"] < 1e-6
