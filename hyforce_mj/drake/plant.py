@@ -22,6 +22,10 @@ reduced plant, where MuJoCo's is semi-implicit. The prediction is checked agains
 ContactResults every step (``max_force_prediction_error_n``). The natural inertia needs no
 prediction (its torque does not depend on f).
 
+**Other plate laws** (:mod:`hyforce_mj.drake.contact`): Hunt-Crossley, ``f = ke (x1 + dt x2')
+(1 + d x2')``, the quadratic's root (:meth:`DrakeOSC.force`); the hydroelastic plate, no closed
+form: Drake's own solve iterated to a fixed point per physics step (``ITERATIONS``).
+
 **The state's force.** ``state().fc`` is the force Drake applied over the step that ended at
 this state, i.e. the Kelvin-Voigt law of this (end-of-step) state; before the first step the
 law at the start state. (ContactResults' penetration depth is the start-of-step one.)
