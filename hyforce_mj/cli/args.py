@@ -263,7 +263,8 @@ def engine_option(p: argparse.ArgumentParser) -> None:
 def with_engine(sc: Any, engine: str | None, plant: str | None = None) -> Any:
     """The scenario with ``arm.engine = engine`` when the run is on the arm (``plant``, else
     the scenario's kind; a reduced run has no engine); pydrake is checked here, before
-    anything runs or is written, when the arm's engine is Drake."""
+    anything runs or is written, when the arm's engine is Drake (the error names ``--engine``
+    if the flag asked for it, else the scenario's ``arm.engine``)."""
     if (plant or sc.plant.kind) != "arm":
         return sc
     if engine is not None and (sc.arm is None or sc.arm.engine != engine):
@@ -271,5 +272,5 @@ def with_engine(sc: Any, engine: str | None, plant: str | None = None) -> Any:
     if sc.arm is not None and sc.arm.engine == "drake":
         from ..drake import require
 
-        require()
+        require("--engine" if engine == "drake" else "arm.engine")
     return sc

@@ -28,8 +28,7 @@ EXAMPLE = ("hyforce basin scenarios/paper_nominal.toml --x1 -40:0:100 --x2 0:100
 LIMITS = ("--max-rows", "--max-steps", "--max-runs")
 FLAGS = {"basin.x1": "--x1", "basin.x2": "--x2", "basin.laws": "--laws", "basin.out": "--out",
          "basin.workers": "--workers", "basin.scheduler": "--dask", "basin.plant": "--plant",
-         "basin.duration": "--duration", "basin.block": "--block",
-         "arm.engine": "--engine"} | limit_flags(*LIMITS)
+         "basin.duration": "--duration", "basin.block": "--block"} | limit_flags(*LIMITS)
 
 
 def axis(name: str) -> Any:

@@ -13,8 +13,7 @@ NAME = "calibrate"
 SUMMARY = "press test: identify the plate's ke, be on the arm"
 EXAMPLE = "hyforce calibrate --ke 10 --be 0.3 --robot ur5"
 LIMITS = ("--max-rows", "--max-steps")
-FLAGS = {"calibrate.robot": "--robot", "arm.timestep": "--timestep",
-         "arm.engine": "--engine"} | limit_flags(*LIMITS)
+FLAGS = {"calibrate.robot": "--robot", "arm.timestep": "--timestep"} | limit_flags(*LIMITS)
 
 
 def add_parser(sub: Any) -> argparse.ArgumentParser:
@@ -39,7 +38,7 @@ def cmd(a: argparse.Namespace) -> int:
         from ..drake import require
         from ..drake.calibration import calibrate
 
-        require()
+        require("--engine")
     else:
         from ..arm.calibration import calibrate
     cal = calibrate(a.robot, a.ke, a.be, timestep=a.timestep, limits=limits_of(a))

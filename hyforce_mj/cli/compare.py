@@ -23,7 +23,7 @@ NAME = "compare"
 SUMMARY = "run a scenario on the reduced model and the arm; report their agreement along the normal"
 EXAMPLE = "hyforce compare scenarios/arm_nominal.toml --duration 3 --json"
 LIMITS = ("--max-rows", "--max-steps")
-FLAGS = {"run.duration": "--duration", "arm.engine": "--engine"} | limit_flags(*LIMITS)
+FLAGS = {"run.duration": "--duration"} | limit_flags(*LIMITS)
 
 
 def add_parser(sub: Any) -> argparse.ArgumentParser:

@@ -31,7 +31,7 @@ FLAGS = {"montecarlo.sigma": "--sigma", "montecarlo.runs": "--runs", "montecarlo
          "montecarlo.laws": "--laws", "montecarlo.out": "--out",
          "montecarlo.workers": "--workers", "montecarlo.scheduler": "--scheduler",
          "montecarlo.plant": "--plant", "montecarlo.ke_range": "--ke",
-         "montecarlo.be_range": "--be", "arm.engine": "--engine"} | limit_flags(*LIMITS)
+         "montecarlo.be_range": "--be"} | limit_flags(*LIMITS)
 LAWS_DEFAULT = ("hybrid", "threshold")
 BOX_FLAGS = ("montecarlo.ke_range", "montecarlo.be_range")  #: not on ``sweep --noise``
 

@@ -30,7 +30,7 @@ NAME = "run"
 SUMMARY = "run a scenario; write summary.json, trajectory.csv, jumps.csv, PNGs"
 EXAMPLE = "hyforce run scenarios/paper_nominal.toml --out results/paper_nominal"
 LIMITS = ("--max-rows", "--max-steps")
-FLAGS = {"plant": "--plant", "run.out": "--out", "arm.engine": "--engine"} | limit_flags(*LIMITS)
+FLAGS = {"plant": "--plant", "run.out": "--out"} | limit_flags(*LIMITS)
 
 
 def add_parser(sub: Any) -> argparse.ArgumentParser:
