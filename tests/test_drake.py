@@ -102,7 +102,7 @@ def test_missing_extra_is_one_line(monkeypatch: pytest.MonkeyPatch,
 
 
 def test_missing_extra_on_a_scenario_that_asks_for_drake(
-        monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+        monkeypatch: pytest.MonkeyPatch, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     from hyforce_mj.loop.run import run
 
     _no_pydrake(monkeypatch)
@@ -112,6 +112,11 @@ def test_missing_extra_on_a_scenario_that_asks_for_drake(
     out = tmp_path / "o"
     assert main(["run", str(ARM), "--engine", "drake", "--out", str(out)]) == 2
     assert not out.exists()  # refused before anything is written
+    doc = tmp_path / "drake.toml"  # the scenario asks for Drake: the error names its key
+    doc.write_text(ARM.read_text().replace('inertia = "shaped"', 'inertia = "shaped"\nengine = "drake"'))
+    assert main(["run", str(doc), "--out", str(out)]) == 2
+    assert capsys.readouterr().err.splitlines()[-1].startswith("hyforce: error: arm.engine: 'drake'")
+    assert not out.exists()
 
 
 @pytest.mark.drake
