@@ -115,6 +115,8 @@ class ArmMetrics:
     inner_loop_reason: str | None = None
     #: the flat tool only: largest angle between its face normal and the surface normal [deg]
     max_face_tilt_deg: float | None = None
+    #: the physics engine, on arm.engine = "drake" only ("drake"; absent: MuJoCo)
+    engine: str | None = None
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> ArmMetrics:
@@ -141,7 +143,8 @@ class ArmMetrics:
 
 
 _OPTIONAL = {"mu", "max_friction_prediction_error_n", "sliding", "tool", "surface",
-             "contact_points", "inner_loop_reason", "max_face_tilt_deg"}  #: keys only some arm runs have
+             "contact_points", "inner_loop_reason", "max_face_tilt_deg",
+             "engine"}  #: keys only some arm runs have
 
 
 @dataclass(frozen=True, slots=True)

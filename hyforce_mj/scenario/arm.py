@@ -36,6 +36,9 @@ surface                     "plane"            -          "plane", "sphere" or "
 surface_radius              (required)         mm         sphere / cylinder only: its radius
 surface_axis                t2 of plate_normal -          cylinder only: axis direction, must be
                                                           perpendicular to plate_normal
+engine                      "mujoco"           -          physics engine: "mujoco" or "drake"
+                                                          (Drake's SAP point contact; the optional
+                                                          extra, see hyforce_mj.drake)
 ==========================  =================  =========  ==========================================
 
 Curved surfaces: the sphere's centre is ``plate_position - surface_radius * plate_normal``, the
@@ -61,6 +64,7 @@ TOOLS: tuple[str, ...] = ("sphere", "flat")
 SURFACES: tuple[str, ...] = ("plane", "sphere", "cylinder")
 FLAT_TOOL_RADIUS = 10.0  #: default radius of the flat tool [mm]
 FLAT_TOOL_THICKNESS = 10.0  #: thickness of the flat tool's disc [mm] (its face: 5 mm off the tip)
+ENGINES: tuple[str, ...] = ("mujoco", "drake")
 #: plate surface point [mm] used when ``plate_position`` is not given (reachable, tool down)
 DEFAULT_PLATE_POSITION: dict[str, tuple[float, float, float]] = {
     "panda": (450.0, 0.0, 300.0),
@@ -90,6 +94,7 @@ class ArmConfig:
     surface: str = "plane"
     surface_radius: float | None = None
     surface_axis: tuple[float, float, float] | None = None
+    engine: str = "mujoco"
 
     def __post_init__(self) -> None:
         _validate(self, "arm")
@@ -151,6 +156,9 @@ def _validate(c: ArmConfig, prefix: str) -> None:
     if c.inertia not in INERTIA_MODES:
         raise ScenarioError(f"{prefix}.inertia",
                             f"unknown inertia {c.inertia!r}; valid: {', '.join(INERTIA_MODES)}")
+    if c.engine not in ENGINES:
+        raise ScenarioError(f"{prefix}.engine",
+                            f"unknown engine {c.engine!r}; valid: {', '.join(ENGINES)}")
     if c.plate_position is not None:
         object.__setattr__(c, "plate_position", _vec3(prefix, "plate_position", c.plate_position))
     n = _vec3(prefix, "plate_normal", c.plate_normal)
@@ -170,6 +178,11 @@ def _validate(c: ArmConfig, prefix: str) -> None:
     _finite(prefix, "friction_damping", c.friction_damping, 0.0, 1e3)
     _finite(prefix, "impratio", c.impratio, 1.0, 1e8, open_lo=False)
     _validate_shapes(c, prefix)
+    if c.engine == "drake" and (c.tool != "sphere" or c.surface != "plane"):
+        key = "tool" if c.tool != "sphere" else "surface"
+        raise ScenarioError(f"{prefix}.{key}", f"{key} = {getattr(c, key)!r} runs on the MuJoCo "
+                                               "arm only (the Drake arm has the sphere tool on "
+                                               "the plane)")
 
 
 def _validate_shapes(c: ArmConfig, prefix: str) -> None:
@@ -234,7 +247,7 @@ def arm_config_from_dict(d: dict[str, Any], prefix: str = "arm") -> ArmConfig:
             hint = f"; did you mean {near[0]!r}?" if near else f"; valid: {', '.join(valid)}"
             raise ScenarioError(f"{prefix}.{key}", f"unknown key{hint}")
     kw = dict(d)
-    for key in ("robot", "inertia", "tool", "surface"):
+    for key in ("robot", "inertia", "tool", "surface", "engine"):
         if key in kw and not isinstance(kw[key], str):
             raise ScenarioError(f"{prefix}.{key}", f"expected a string, got {kw[key]!r}")
     tilt = kw.pop("plate_tilt_deg", None)
@@ -277,6 +290,9 @@ def check_friction(mu: float, config: ArmConfig, field: str = "environment.mu") 
     if config.shaped_contact:
         raise ScenarioError(field, f"friction (mu = {mu:g} > 0) needs arm.tool = 'sphere' and "
                                    "arm.surface = 'plane' (the other shapes run frictionless)")
+    if config.engine == "drake":
+        raise ScenarioError(field, f"friction (mu = {mu:g} > 0) is not available on arm.engine = "
+                                   "'drake' (the Drake arm runs frictionless)")
     import mujoco  # (its smallest friction; a constant)
 
     if not mujoco.mjMINMU <= mu <= MAX_MU:
