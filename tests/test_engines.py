@@ -64,3 +64,61 @@ def test_missing_engine_named_with_its_extra(monkeypatch: pytest.MonkeyPatch) ->
     assert eng.available("drake") == 'drake is not installed (pip install ".[drake]")'
     with pytest.raises(InputError, match=r'pip install "\.\[drake\]"'):
         eng.check_engines(("reduced", "drake"))
+
+
+HC_ARM = """
+[plant]
+kind = "arm"
+mass = 1.0
+[environment]
+model = "hunt_crossley"
+ke = 10.0
+dissipation = 0.06
+[controller]
+law = "hybrid"
+design = "auto"
+design_be = 0.3
+fd = 5.0
+kp = 2.0
+kd = 0.5
+[initial]
+x1 = -1.0
+[run]
+duration = 1.5
+[arm]
+engine = "drake"
+"""
+
+
+@pytest.mark.drake
+@pytest.mark.slow
+def test_three_engines_on_the_nominal_case() -> None:
+    """The Drake arm against the reduced model and against MuJoCo, within 1 % of fd/ke."""
+    pytest.importorskip("pydrake")
+    res = eng.engines(ARM, duration=1.5)
+    assert list(res.runs) == ["reduced", "mujoco", "drake"] and res.missing == {}
+    for a, b in (("reduced", "drake"), ("mujoco", "drake"), ("reduced", "mujoco")):
+        p = res.pair(a, b)
+        assert p["max_dx_rel"] < 0.01 and p["force_err_rel"] < 0.02, (a, b, p)
+        assert p["switch_time_diff_max"] < 1e-6
+    assert res.runs["drake"].switches == res.runs["mujoco"].switches == 1
+    assert res.runs["drake"].impact_velocity == pytest.approx(
+        res.runs["reduced"].impact_velocity, rel=1e-3)
+
+
+@pytest.mark.drake
+@pytest.mark.slow
+def test_hunt_crossley_on_the_drake_arm_follows_the_reduced_model(tmp_path: Path) -> None:
+    """Drake's native Hunt-Crossley contact under the OSC against the reduced model's own
+    Hunt-Crossley integrator (solve_ivp); MuJoCo is left out with the reason."""
+    pytest.importorskip("pydrake")
+    f = tmp_path / "hc_drake.toml"
+    f.write_text(HC_ARM)
+    res = eng.engines(f)
+    assert "mujoco" in res.missing and "no Hunt-Crossley" in res.missing["mujoco"]
+    p = res.pair("reduced", "drake")
+    assert p["max_dx_rel"] < 0.01 and p["force_err_rel"] < 0.01
+    assert p["switch_time_diff_max"] < 1e-6
+    assert res.runs["drake"].bounces == 0 and res.runs["drake"].switches == 1
+    with pytest.raises(InputError, match="mujoco cannot run this scenario"):
+        eng.engines(f, ("reduced", "mujoco"))

@@ -169,7 +169,7 @@ def test_default_model_is_kelvin_voigt_and_its_run_is_unchanged_bit_for_bit() ->
     ({"ke": 10.0, "model": "hunt_crossley", "dissipation": -0.5}, {"design_be": 0.3},
      "environment.dissipation", "must be >= 0"),
     ({"ke": 10.0, "model": "hunt_crossley", "dissipation": 0.1, "be": 0.3}, {"design_be": 0.3},
-     "environment.be", "not a Hunt-Crossley parameter"),
+     "environment.be", "not a parameter of a Hunt-Crossley surface"),
     ({"ke": 10.0, "model": "hunt_crossley", "dissipation": 0.1}, {}, "controller.design_be",
      "required with design = 'auto'"),
     ({"ke": 10.0, "model": "hunt_crossley", "dissipation": 0.1, "step": {"t": 1.0, "ke": 20}},
@@ -205,7 +205,9 @@ def test_the_mujoco_arm_refuses_hunt_crossley_and_hydroelastic_naming_the_key() 
     assert e.value.field == "environment.model"
     assert "MuJoCo has no Hunt-Crossley contact" in str(e.value)
     raw = copy.deepcopy(load("arm_nominal").raw)
-    raw["environment"] = {"ke": 10.0, "model": "hydroelastic"}
+    raw["environment"] = {"ke": 10.0, "model": "hydroelastic", "hydroelastic_modulus": 3.21,
+                          "slab_thickness": 10.0}
+    raw["controller"]["design_be"] = 0.3
     arm = from_dict(raw)  # an arm scenario may name it (the Drake arm runs it) ...
     with pytest.raises(ScenarioError, match="MuJoCo has no hydroelastic contact.*Drake arm"):
         run(arm)  # ... the MuJoCo arm does not
@@ -369,3 +371,24 @@ def test_no_kelvin_voigt_certificate_and_the_sampling_check_on_hunt_crossley() -
     with pytest.raises(ScenarioError) as e:
         sc.replace(noise={"sample_time": 1e-3})
     assert e.value.field == "noise.sample_time" and "too coarse" in str(e.value)
+
+
+def test_hydroelastic_keys_checked_by_name() -> None:
+    raw = copy.deepcopy(load("arm_nominal").raw)
+    raw["controller"]["design_be"] = 0.3
+    raw["environment"] = {"ke": 10.0, "model": "hydroelastic", "slab_thickness": 10.0}
+    with pytest.raises(ScenarioError, match=r"^environment\.hydroelastic_modulus: required"):
+        from_dict(raw)
+    raw["environment"] = {"ke": 10.0, "be": 0.3, "slab_thickness": 10.0}
+    with pytest.raises(ScenarioError, match=r"^environment\.slab_thickness: only with model = "
+                                            r"'hydroelastic'"):
+        from_dict(raw)
+    raw["environment"] = {"ke": 10.0, "be": 0.3, "model": "hydroelastic",
+                          "hydroelastic_modulus": 3.21, "slab_thickness": 10.0}
+    with pytest.raises(ScenarioError, match=r"^environment\.be: not a parameter of a "
+                                            r"hydroelastic surface"):
+        from_dict(raw)
+    raw["environment"] = {"ke": 10.0, "model": "hydroelastic", "hydroelastic_modulus": -1.0,
+                          "slab_thickness": 10.0}
+    with pytest.raises(ScenarioError, match=r"^environment\.hydroelastic_modulus: must be > 0"):
+        from_dict(raw)

@@ -82,7 +82,8 @@ def make_plant(sc: Scenario, kind: str | None = None) -> tuple[StepPlant, float]
     """The scenario's plant (or ``kind``) and its control period [s]."""
     kind = kind or sc.plant.kind
     if kind == "arm":
-        refuse_unsupported(sc.environment, "mujoco")  # MuJoCo's contact is Kelvin-Voigt
+        if sc.arm.engine == "mujoco":
+            refuse_unsupported(sc.environment, "mujoco")  # MuJoCo's contact is Kelvin-Voigt
         from ..arm.plant import ArmPlant
         from ..drake.contact import surface_law
 

@@ -76,13 +76,18 @@ def true_be(sc: Scenario) -> float:
 
 def environment_view(sc: Scenario) -> dict[str, Any]:
     """summary.json's ``environment``: ke, be and, beyond Kelvin-Voigt, the model and its
-    dissipation [s/mm] (Hunt-Crossley: ``be`` is its damping at x1F = fd/ke,
-    ``dissipation*fd``, 0 for an undamped spring)."""
+    dissipation [s/mm] (Hunt-Crossley and hydroelastic: ``be`` is its damping at the force
+    equilibrium, ``dissipation*fd``, 0 for an undamped spring; hydroelastic: also its
+    modulus [N/mm^2] and slab thickness [mm])."""
     env, surface = sc.environment, sc.surface
     be = surface.linearized_be(sc.fd / env.ke) if isinstance(surface, HuntCrossley) else env.be
     out: dict[str, Any] = {"ke": env.ke, "be": be}
     if env.model != "kelvin_voigt":
         out.update(model=env.model, dissipation=env.dissipation)
+    if env.model == "hydroelastic":  # its damping at the force equilibrium, as Hunt-Crossley's
+        out.update(be=float(env.dissipation or 0.0) * sc.fd,
+                   hydroelastic_modulus=env.hydroelastic_modulus,
+                   slab_thickness=env.slab_thickness)
     return out
 
 

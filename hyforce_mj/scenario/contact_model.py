@@ -11,8 +11,11 @@
   for is ``controller.design_be`` (required there). Runs on the reduced model (its own
   integrator, ``reduced.hunt_crossley``) and not on the MuJoCo arm (MuJoCo has no
   Hunt-Crossley contact: refused when the arm plant is built, ``loop.resolve``).
-* ``"hydroelastic"``: reserved for the Drake arm; refused on the reduced model here and on
-  the MuJoCo arm when it is built.
+* ``"hydroelastic"``: the Drake arm only (``arm.engine = "drake"``): a compliant-hydroelastic
+  plate of ``hydroelastic_modulus`` E [N/mm^2] and ``slab_thickness`` h [mm] (both required
+  there, refused with the other models) with Hunt-Crossley ``dissipation`` [s/mm] (default 0;
+  see :mod:`hyforce_mj.drake.contact`); ``be`` refused as for Hunt-Crossley. Refused on the
+  reduced model here and on the MuJoCo arm when it is built.
 """
 
 from __future__ import annotations
@@ -26,7 +29,7 @@ KV, HC, HYDRO = "kelvin_voigt", "hunt_crossley", "hydroelastic"
 
 #: the plants (and engines) that run each model, for the refusals' one line
 SUPPORTED_BY = {KV: "the reduced model and the MuJoCo arm",
-                HC: "the reduced model (and the Drake arm)",
+                HC: "the reduced model and the Drake arm ([arm] engine = 'drake')",
                 HYDRO: "the Drake arm only ([arm] engine = 'drake')"}
 
 
@@ -38,6 +41,11 @@ def check_contact_model(env: EnvironmentConfig, env_keys: set[str], plant: Plant
     ``ScenarioError`` naming the key."""
     notes: list[str] = []
     model = env.model
+    hydro_keys = {"hydroelastic_modulus", "slab_thickness"}
+    if model != HYDRO and hydro_keys & env_keys:
+        key = sorted(hydro_keys & env_keys)[0]
+        raise ScenarioError(f"environment.{key}", f"only with model = 'hydroelastic', got "
+                                                  f"model = {model!r}")
     if model == KV:
         if "dissipation" in env_keys:
             raise ScenarioError("environment.dissipation",
@@ -52,24 +60,35 @@ def check_contact_model(env: EnvironmentConfig, env_keys: set[str], plant: Plant
             raise ScenarioError("environment.model", "'hydroelastic' runs on "
                                 f"{SUPPORTED_BY[HYDRO]}, not on the reduced model (it "
                                 "supports 'kelvin_voigt' and 'hunt_crossley')")
-        return plant, notes
+        for key in sorted(hydro_keys - env_keys):
+            raise ScenarioError(f"environment.{key}", "required with model = 'hydroelastic' "
+                                                      "(> 0; modulus N/mm^2, thickness mm)")
+        _refuse_be(env_keys, ctrl, ctrl_keys, "a hydroelastic")
+        return replace(plant, contact="unilateral"), notes
     # Hunt-Crossley
     if "dissipation" not in env_keys:
         raise ScenarioError("environment.dissipation", "required with model = 'hunt_crossley' "
                                                        "[s/mm] (>= 0; 0: an undamped spring)")
-    if "be" in env_keys:
-        raise ScenarioError("environment.be", "not a Hunt-Crossley parameter (its damping is "
-                                              "ke*dissipation*x1); the Kelvin-Voigt damping a "
-                                              "design assumes goes in controller.design_be")
-    if ctrl.design == "auto" and "design_be" not in ctrl_keys and ctrl.law != "affine":
-        raise ScenarioError("controller.design_be", "required with design = 'auto' on a "
-                                                    "Hunt-Crossley surface: the design is made "
-                                                    "for a Kelvin-Voigt belief (design_ke "
-                                                    "defaults to environment.ke)")
+    _refuse_be(env_keys, ctrl, ctrl_keys, "a Hunt-Crossley")
     if plant.contact != "unilateral" and contact_given:
         notes.append(f"plant.contact: {plant.contact!r} runs as 'unilateral' with "
                      "environment.model = 'hunt_crossley' (fc = max(0, ke*x1*(1 + d*x2)))")
     return replace(plant, contact="unilateral"), notes
+
+
+def _refuse_be(env_keys: set[str], ctrl: ControllerConfig, ctrl_keys: set[str],
+               what: str) -> None:
+    """A non-Kelvin-Voigt surface has no ``be``; an auto design needs the belief's
+    ``controller.design_be``."""
+    if "be" in env_keys:
+        raise ScenarioError("environment.be", f"not a parameter of {what} surface (its damping "
+                                              "is ke*dissipation*x1); the Kelvin-Voigt damping "
+                                              "a design assumes goes in controller.design_be")
+    if ctrl.design == "auto" and "design_be" not in ctrl_keys and ctrl.law != "affine":
+        raise ScenarioError("controller.design_be", f"required with design = 'auto' on {what} "
+                                                    "surface: the design is made for a "
+                                                    "Kelvin-Voigt belief (design_ke defaults to "
+                                                    "environment.ke)")
 
 
 def refuse_unsupported(env: EnvironmentConfig, where: str) -> None:

@@ -35,6 +35,9 @@ class EnvironmentConfig:
     #: "hydroelastic" (the Drake arm only); see scenario.contact_model
     model: str = "kelvin_voigt"
     dissipation: float | None = None  #: s/mm, Hunt-Crossley's (fc = ke*x1*(1 + d*x2))
+    #: the hydroelastic plate (Drake arm only): modulus E [N/mm^2] and slab thickness h [mm]
+    hydroelastic_modulus: float | None = None
+    slab_thickness: float | None = None
 
     def after(self) -> EnvironmentConfig:
         """The surface after the step (itself without one)."""
@@ -106,6 +109,7 @@ _POSITIVE = {("plant", "mass"), ("environment", "ke"), ("environment", "be"),
              ("controller", "kp"), ("controller", "kd"), ("controller", "kf"),
              ("controller", "fd"), ("controller", "x1d"), ("controller", "p1"),
              ("controller", "p2"), ("controller", "design_ke"), ("controller", "design_be"),
+           ("environment", "hydroelastic_modulus"), ("environment", "slab_thickness"),
              ("run", "duration"), ("run", "output_dt"),
              ("run", "max_jumps")}
 

@@ -15,8 +15,9 @@ and per pair of engines (``pairs``): ``max_dx`` [mm], ``max_dx_rel`` (of fd/ke),
 change and switch of either run) and ``switch_time_diff_max`` [s], aligned by sampling
 instant exactly as ``compare`` aligns the arm with the reduced model.
 
-An engine that is not installed is left out with its reason (``missing``), unless it was
-asked for by name (then :class:`~hyforce_mj.errors.InputError` names the extra).
+An engine that is not installed, or cannot run the scenario's contact law (MuJoCo: Kelvin-Voigt
+only), is left out with its reason (``missing``), unless it was asked for by name (then
+:class:`~hyforce_mj.errors.InputError` says why).
 """
 
 from __future__ import annotations
@@ -30,7 +31,7 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import InputError
+from ..errors import InputError, ScenarioError
 from ..loop.run import LoopOptions, RunResult, run
 from ..scenario import Scenario, as_scenario
 from ..sim.budget import Limits
@@ -160,6 +161,17 @@ def engines(scenario: Scenario | str | Path, which: Sequence[str] | None = None,
     sc = arm_scenario(as_scenario(scenario))
     if duration is not None:
         sc = sc.with_values(run={"duration": duration})
+    if "mujoco" in names and sc.environment.model != "kelvin_voigt":
+        from ..scenario.contact_model import refuse_unsupported
+
+        try:
+            refuse_unsupported(sc.environment, "mujoco")
+        except ScenarioError as e:
+            if which is not None:
+                raise InputError("--engines", f"mujoco cannot run this scenario: {e.message}") \
+                    from None
+            names.remove("mujoco")
+            missing["mujoco"] = str(e.message)
     T = sc.run.duration
     results: dict[str, RunResult] = {}
     walls: dict[str, float] = {}
