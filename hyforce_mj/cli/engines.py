@@ -13,7 +13,8 @@ NAME = "engines"
 SUMMARY = "run scenarios on every engine (reduced, MuJoCo arm, Drake arm); one agreement table"
 EXAMPLE = "hyforce engines scenarios/arm_nominal.toml --duration 2 --out results/engines"
 LIMITS = ("--max-rows", "--max-steps")
-FLAGS = {"run.duration": "--duration", "engines.out": "--out"} | limit_flags(*LIMITS)
+FLAGS = {"run.duration": "--duration", "engines.out": "--out",
+         "engines.engines": "--engines"} | limit_flags(*LIMITS)
 ENGINE_NAMES = ("reduced", "mujoco", "drake")
 
 

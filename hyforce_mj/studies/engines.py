@@ -104,7 +104,7 @@ def available(engine: str) -> str | None:
     return None
 
 
-def check_engines(names: Sequence[str], field: str = "--engines") -> tuple[str, ...]:
+def check_engines(names: Sequence[str], field: str = "engines.engines") -> tuple[str, ...]:
     """Validate a list of engine names (unknown, repeated or not installed: InputError)."""
     out: list[str] = []
     for n in names:
@@ -168,7 +168,7 @@ def engines(scenario: Scenario | str | Path, which: Sequence[str] | None = None,
             refuse_unsupported(sc.environment, "mujoco")
         except ScenarioError as e:
             if which is not None:
-                raise InputError("--engines", f"mujoco cannot run this scenario: {e.message}") \
+                raise InputError("engines.engines", f"mujoco cannot run this scenario: {e.message}") \
                     from None
             names.remove("mujoco")
             missing["mujoco"] = str(e.message)
