@@ -258,6 +258,7 @@ def part_engines(ctx: Context) -> str:
     from hyforce_mj.scenario import SHIPPED, load
     from hyforce_mj.studies.engines import engines, markdown
 
+    engines(load(SHIPPED / "arm_nominal.toml"), duration=0.05)  # imports, the compiled step
     return "\n".join(markdown(engines(load(SHIPPED / f"{name}.toml"), duration=dur))
                      for name, dur in _bar(ENGINES, "engines", ctx.progress))
 
