@@ -32,10 +32,13 @@ import mujoco
 import numpy as np
 import pinocchio as pin
 
-from hyforce_mj.scenario.arm import ArmConfig
+from hyforce_mj.arm.source import TIP, Refused, RobotModel, erd_model, user_model
+from hyforce_mj.scenario.arm import DEFAULT_PLATE_POSITION, ArmConfig
 from hyforce_mj.units import mm_to_m
 
-TIP = "hyforce_tip"
+__all__ = ["PLATE_HALF_SIZE", "ROBOTS", "TIP", "Refused", "RobotSpec", "World", "build_world",
+           "mj_spec", "plate_rotation", "processed_urdf", "resolved_config", "robot_model",
+           "write_mjcf"]
 PLATE_HALF_SIZE = (0.25, 0.25, 0.01)  #: plate box half extents [m] (tangential, thickness)
 
 
@@ -144,13 +147,49 @@ def processed_urdf(robot: str) -> str:
     return ET.tostring(root, encoding="unicode")
 
 
+def robot_model(config: ArmConfig) -> RobotModel:
+    """The robot both engines load: Panda and UR5 from :data:`ROBOTS` (hand-set), every other
+    example-robot-data arm and the user's URDF/MJCF derived (:mod:`hyforce_mj.arm.source`)."""
+    if config.user:
+        return user_model(config.urdf, config.mjcf, config.package_dirs, config.tool_frame,
+                          config.joints, config.home)
+    spec = ROBOTS.get(config.robot)
+    if spec is None:
+        return erd_model(config.robot)
+    names = tuple(n for n in _movable(processed_urdf(config.robot)))
+    return RobotModel(config.robot, "urdf", processed_urdf(config.robot), "", names,
+                      spec.tip_parent, spec.home, DEFAULT_PLATE_POSITION[config.robot],
+                      spec.wrist)
+
+
+def _movable(urdf: str) -> list[str]:
+    return [j.get("name", "") for j in ET.fromstring(urdf).findall("joint")
+            if j.get("type") != "fixed"]
+
+
+def resolved_config(config: ArmConfig) -> ArmConfig:
+    """``config`` with ``plate_position`` filled by the robot's default (derived or hand-set);
+    a user robot without a reachable default must give it (ScenarioError)."""
+    if config.plate_position is not None:
+        return config
+    from dataclasses import replace
+
+    point = robot_model(config).plate_point_mm
+    if not all(np.isfinite(point)):
+        raise Refused("arm.plate_position", f"no reachable plate point found in front of the "
+                                            f"{config.robot}: give one")
+    return replace(config, plate_position=point)
+
+
 def mj_spec(config: ArmConfig, mu: float = 0.0, wrist: bool = False) -> mujoco.MjSpec:
     """MuJoCo spec of the scene: arm (no collisions), tip sphere, plate; physics options.
     ``mu > 0``: the tip/plate contact is an explicit pair with condim 3 and friction mu.
     ``wrist``: a site ``wrist`` at the origin of the robot's wrist body (RobotSpec.wrist) and
     a MuJoCo force sensor ``wrist_force`` there (the force between that body and its parent,
     in the site frame; only then, since force sensors cost a post-constraint RNE per step)."""
-    spec = mujoco.MjSpec.from_string(processed_urdf(config.robot))
+    rm = robot_model(config)
+    config = resolved_config(config)
+    spec = rm.mj_spec()
     for g in spec.geoms:
         g.contype = 0
         g.conaffinity = 0
@@ -174,7 +213,7 @@ def mj_spec(config: ArmConfig, mu: float = 0.0, wrist: bool = False) -> mujoco.M
                       margin=0.0, gap=0.0)
         spec.option.impratio = config.impratio
     if wrist:
-        spec.body(ROBOTS[config.robot].wrist).add_site(name="wrist", pos=[0.0, 0.0, 0.0])
+        spec.body(rm.wrist).add_site(name="wrist", pos=[0.0, 0.0, 0.0])
         spec.add_sensor(name="wrist_force", type=mujoco.mjtSensor.mjSENS_FORCE,
                         objtype=mujoco.mjtObj.mjOBJ_SITE, objname="wrist")
     spec.worldbody.add_light(pos=[0.0, 0.0, 2.5], dir=[0.0, 0.0, -1.0])
@@ -190,27 +229,30 @@ def mj_spec(config: ArmConfig, mu: float = 0.0, wrist: bool = False) -> mujoco.M
 def build_world(config: ArmConfig, mu: float = 0.0, wrist: bool = False) -> World:
     """Compile both engines' models for ``config`` and plate friction ``mu`` (contact
     parameters: see arm.contact); ``wrist``: with the wrist force sensor (see mj_spec)."""
-    spec = ROBOTS[config.robot]
+    rm = robot_model(config)
+    config = resolved_config(config)
     m = mj_spec(config, mu, wrist).compile()
     d = mujoco.MjData(m)
-    urdf = processed_urdf(config.robot)
-    pm = pin.buildModelFromXML(urdf)
+    pm = rm.pin_model()
     if pm.nv != m.nv:
         raise RuntimeError(f"dof mismatch: pinocchio {pm.nv}, mujoco {m.nv}")
     for j in range(1, pm.njoints):  # same joint order in both engines
         if pm.names[j] != m.joint(j - 1).name:
             raise RuntimeError(f"joint order differs: {pm.names[j]} vs {m.joint(j - 1).name}")
     rot = plate_rotation(np.asarray(config.plate_normal))
+    tau_limit = pm.effortLimit.copy()
+    tau_limit[~(tau_limit > 0.0)] = np.inf  # effort 0 or none: no torque limit (source notes)
+    home = np.array(rm.home) if rm.home else np.zeros(pm.nq)
     return World(
-        robot=config.robot, urdf=urdf, mj_model=m, mj_data=d, pin_model=pm,
+        robot=config.robot, urdf=rm.text or rm.path, mj_model=m, mj_data=d, pin_model=pm,
         pin_data=pm.createData(), tip_frame=pm.getFrameId(TIP), tip_body=m.body(TIP).id,
         tip_geom=m.geom("tip").id, plate_geom=m.geom("plate").id,
         q_lower=pm.lowerPositionLimit.copy(), q_upper=pm.upperPositionLimit.copy(),
-        tau_limit=pm.effortLimit.copy(), q_home=np.array(spec.home),
+        tau_limit=tau_limit, q_home=home,
         plate_point=np.array([mm_to_m(v) for v in config.plate_point]), plate_rotation=rot,
         tip_radius=mm_to_m(config.tip_radius), mu=float(mu),
         wrist_site=m.site("wrist").id if wrist else -1,
-        wrist_body=m.body(spec.wrist).id if wrist else -1)
+        wrist_body=m.body(rm.wrist).id if wrist else -1)
 
 
 def write_mjcf(config: ArmConfig, path: str) -> None:

@@ -26,7 +26,7 @@ import pinocchio as pin
 
 from hyforce_mj.arm.contact import set_plate_contact
 from hyforce_mj.arm.loop import InnerLoop, make_loop
-from hyforce_mj.arm.model import World, build_world
+from hyforce_mj.arm.model import World, build_world, resolved_config
 from hyforce_mj.arm.osc import OSC
 from hyforce_mj.errors import InputError, RunError, ScenarioError
 from hyforce_mj.scenario.arm import ArmConfig, check_friction
@@ -125,7 +125,7 @@ class ArmPlant:
                                            f"radius ({config.tip_radius} mm)")
         check_friction(mu, config)
         warn_untested()
-        self.config = config
+        self.config = config = resolved_config(config)
         self.ke, self.be, self.mu = ke, be, mu
         #: what the run loop may use (sim.plant.Capabilities): the task's mode, the wrist
         #: sensor (with one), the inner loop's metrics, the task's summary block

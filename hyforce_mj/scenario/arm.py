@@ -7,7 +7,17 @@ Units (the paper's, as everywhere user-facing): lengths mm, time s, gains 1/s^2 
 ==========================  =================  =========  ==========================================
 key                         default            unit       meaning
 ==========================  =================  =========  ==========================================
-robot                       "panda"            -          "panda" (7 DoF) or "ur5" (6 DoF)
+robot                       "panda"            -          an arm of example-robot-data by its loader
+                                                          name (ROBOT_NAMES; ``hyforce robots``)
+urdf                        (alternative)      -          your robot's URDF (relative: to the
+                                                          scenario file); excludes robot and mjcf
+mjcf                        (alternative)      -          your robot's MJCF (MuJoCo XML), same rules
+package_dirs                []                 -          folders searched for package:// meshes
+tool_frame                  (urdf/mjcf)        -          link (URDF) or body/site (MJCF) whose
+                                                          origin is the tip-sphere centre, z axis
+                                                          the approach axis
+joints                      chain to the tool  -          the controlled joints (others held at 0)
+home                        searched           rad        start posture / IK seed (one per joint)
 plate_position              robot default      mm         a point of the plate's surface (world)
 plate_normal                [0, 0, 1]          -          outward surface normal (normalised)
 plate_tilt_deg              (alternative)      deg        normal tilted from +z by this angle ...
@@ -34,11 +44,20 @@ from __future__ import annotations
 import difflib
 import math
 from dataclasses import dataclass, fields
+from pathlib import Path
 from typing import Any
 
 from hyforce_mj.errors import ScenarioError
 
-ROBOT_NAMES: tuple[str, ...] = ("panda", "ur5")
+#: the example-robot-data arms that run (hyforce_mj.arm.source derives their defaults;
+#: tests/test_robots.py checks this list against the derivation)
+ROBOT_NAMES: tuple[str, ...] = (
+    "panda", "ur5", "panda_collision", "ur3", "ur3_gripper", "ur3_limited", "ur5_gripper",
+    "ur5_limited", "ur10", "ur10_limited", "kinova", "xarm7", "z1", "bravo7_no_ee",
+    "bravo7_gripper", "talos_arm", "baxter", "tiago", "tiago_no_hand", "tiago_dual",
+    "tiago_pro")
+#: the loaders that do not run, and why (checked against the derivation by the tests)
+REFUSED_ROBOTS: dict[str, str] = {}
 INERTIA_MODES: tuple[str, ...] = ("shaped", "natural")
 #: plate surface point [mm] used when ``plate_position`` is not given (reachable, tool down)
 DEFAULT_PLATE_POSITION: dict[str, tuple[float, float, float]] = {
@@ -64,6 +83,12 @@ class ArmConfig:
     posture_damping: float = 10.0
     friction_damping: float = 2e-4
     impratio: float = 1e4
+    urdf: str | None = None
+    mjcf: str | None = None
+    package_dirs: tuple[str, ...] = ()
+    tool_frame: str | None = None
+    joints: tuple[str, ...] | None = None
+    home: tuple[float, ...] | None = None
 
     def __post_init__(self) -> None:
         _validate(self, "arm")
@@ -73,7 +98,15 @@ class ArmConfig:
         """The plate surface point [mm], resolving the robot default."""
         if self.plate_position is not None:
             return self.plate_position
+        if self.robot not in DEFAULT_PLATE_POSITION or self.user:
+            raise RuntimeError(f"the {self.robot}'s plate point is derived: resolve the config "
+                               "first (hyforce_mj.arm.model.resolved_config)")
         return DEFAULT_PLATE_POSITION[self.robot]
+
+    @property
+    def user(self) -> bool:
+        """A robot of the user's (``urdf`` or ``mjcf``)."""
+        return self.urdf is not None or self.mjcf is not None
 
     @property
     def substeps(self) -> int:
@@ -107,10 +140,46 @@ def _vec3(prefix: str, name: str, value: Any) -> tuple[float, float, float]:
     return tuple(_finite(prefix, f"{name}[{i}]", v) for i, v in enumerate(value))  # type: ignore[return-value]
 
 
+def _validate_robot(c: ArmConfig, prefix: str) -> None:
+    if c.urdf is not None and c.mjcf is not None:
+        raise ScenarioError(f"{prefix}.mjcf", "give either urdf or mjcf, not both")
+    if not c.user:
+        if c.robot in REFUSED_ROBOTS:
+            raise ScenarioError(f"{prefix}.robot", f"{c.robot}: {REFUSED_ROBOTS[c.robot]}")
+        if c.robot not in ROBOT_NAMES:
+            raise ScenarioError(f"{prefix}.robot",
+                                f"unknown robot {c.robot!r}; valid: {', '.join(ROBOT_NAMES)}, "
+                                "or your own (arm.urdf / arm.mjcf)")
+        for name in ("tool_frame", "joints", "home"):
+            if getattr(c, name) is not None:
+                raise ScenarioError(f"{prefix}.{name}", "only with arm.urdf or arm.mjcf")
+        return
+    for name in ("urdf", "mjcf", "tool_frame"):
+        v = getattr(c, name)
+        if v is not None and (not isinstance(v, str) or not v):
+            raise ScenarioError(f"{prefix}.{name}", f"expected a non-empty string, got {v!r}")
+    object.__setattr__(c, "robot", Path(c.urdf or c.mjcf or "user").stem)
+    if c.tool_frame is None:
+        raise ScenarioError(f"{prefix}.tool_frame", "missing: the frame (link, body or site) "
+                                                    "whose origin is the tip-sphere centre")
+    for name in ("package_dirs", "joints"):
+        v = getattr(c, name)
+        if v is None:
+            continue
+        if not isinstance(v, list | tuple) or not all(isinstance(x, str) and x for x in v):
+            raise ScenarioError(f"{prefix}.{name}", f"expected a list of names, got {v!r}")
+        object.__setattr__(c, name, tuple(v))
+    if c.joints is not None and len(set(c.joints)) != len(c.joints):
+        raise ScenarioError(f"{prefix}.joints", f"repeated joint in {list(c.joints)}")
+    if c.home is not None:
+        if not isinstance(c.home, list | tuple) or not c.home:
+            raise ScenarioError(f"{prefix}.home", f"expected a list of angles [rad], got {c.home!r}")
+        object.__setattr__(c, "home", tuple(_finite(prefix, f"home[{i}]", v)
+                                            for i, v in enumerate(c.home)))
+
+
 def _validate(c: ArmConfig, prefix: str) -> None:
-    if c.robot not in ROBOT_NAMES:
-        raise ScenarioError(f"{prefix}.robot",
-                            f"unknown robot {c.robot!r}; valid: {', '.join(ROBOT_NAMES)}")
+    _validate_robot(c, prefix)
     if c.inertia not in INERTIA_MODES:
         raise ScenarioError(f"{prefix}.inertia",
                             f"unknown inertia {c.inertia!r}; valid: {', '.join(INERTIA_MODES)}")
@@ -148,6 +217,11 @@ def arm_config_from_dict(d: dict[str, Any], prefix: str = "arm") -> ArmConfig:
     for key in ("robot", "inertia"):
         if key in kw and not isinstance(kw[key], str):
             raise ScenarioError(f"{prefix}.{key}", f"expected a string, got {kw[key]!r}")
+    user = [k for k in ("urdf", "mjcf") if k in kw]
+    if user and "robot" in kw:
+        raise ScenarioError(f"{prefix}.robot", f"give either robot or {user[0]}, not both")
+    if user and isinstance(kw[user[0]], str):
+        kw["robot"] = Path(kw[user[0]]).stem or "user"
     tilt = kw.pop("plate_tilt_deg", None)
     azim = kw.pop("plate_tilt_azimuth_deg", None)
     if tilt is not None or azim is not None:

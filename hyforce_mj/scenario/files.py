@@ -59,7 +59,23 @@ def load(path: str | Path) -> Scenario:
         raise ScenarioError(str(path), "not UTF-8 text") from None
     except tomllib.TOMLDecodeError as e:
         raise ScenarioError(str(path), f"malformed TOML: {e}") from None
+    _anchor_paths(raw, p.parent)
     return from_dict(raw, name=p.stem, source_hash=hashlib.sha256(text).hexdigest())
+
+
+def _anchor_paths(raw: dict[str, Any], base: Path) -> None:
+    """``arm.urdf``, ``arm.mjcf`` and ``arm.package_dirs`` relative to the scenario file's
+    folder are made absolute (the resolved document then reloads from anywhere)."""
+    arm = raw.get("arm")
+    if not isinstance(arm, dict):
+        return
+    for key in ("urdf", "mjcf"):
+        if isinstance(arm.get(key), str) and arm[key] and not Path(arm[key]).is_absolute():
+            arm[key] = str((base / arm[key]).resolve())
+    dirs = arm.get("package_dirs")
+    if isinstance(dirs, list):
+        arm["package_dirs"] = [str((base / d).resolve()) if isinstance(d, str) and d
+                               and not Path(d).is_absolute() else d for d in dirs]
 
 
 def as_scenario(scenario: Scenario | str | Path) -> Scenario:

@@ -107,8 +107,9 @@ def reduced_camera() -> mujoco.MjvCamera:
 def arm_render_model(config: Any) -> mujoco.MjModel:
     """The arm scene of ``arm.model.mj_spec`` plus floor, skybox and a plate pedestal (visual
     only, no joints: qpos is the plant's)."""
-    from ..arm.model import PLATE_HALF_SIZE, mj_spec
+    from ..arm.model import PLATE_HALF_SIZE, mj_spec, resolved_config
 
+    config = resolved_config(config)
     spec = mj_spec(config)
     spec.add_texture(name="sky", type=mujoco.mjtTexture.mjTEXTURE_SKYBOX,
                      builtin=mujoco.mjtBuiltin.mjBUILTIN_GRADIENT, **_SKY)
