@@ -15,7 +15,7 @@ import numpy as np
 
 from hyforce_mj.arm.plant import ArmPlant
 from hyforce_mj.errors import InputError
-from hyforce_mj.scenario.arm import ROBOT_NAMES, ArmConfig
+from hyforce_mj.scenario.arm import REFUSED_ROBOTS, ROBOT_NAMES, ArmConfig
 from hyforce_mj.sim.budget import Estimate, Hint, Limits
 from hyforce_mj.units import mass_to_si, stiffness_to_si
 
@@ -60,14 +60,18 @@ def calibrate(robot: str, ke: float, be: float, timestep: float | None = None,
     physics steps (``duration/timestep``, one sample row each) are above ``limits``
     (default ``budget.Limits()``: ``max_steps``, ``max_rows``; ``LimitError``, exit 2).
     """
-    if robot not in ROBOT_NAMES:
+    if robot in REFUSED_ROBOTS and not (config is not None and config.user):
+        raise InputError("calibrate.robot", f"{robot}: {REFUSED_ROBOTS[robot]}")
+    if robot not in ROBOT_NAMES and not (config is not None and config.user):
         raise InputError("calibrate.robot",
-                         f"unknown robot {robot!r}; valid: {', '.join(ROBOT_NAMES)}")
+                         f"unknown robot {robot!r}; valid: {', '.join(ROBOT_NAMES)}, or your "
+                         "own (config=ArmConfig(urdf=..., tool_frame=...))")
     base = config if config is not None else ArmConfig(robot=robot)
     if timestep is None:
         timestep = base.timestep
-    cfg = replace(base, robot=robot, timestep=timestep, control_period=timestep,
-                  inertia="shaped")
+    cfg = replace(base, timestep=timestep, control_period=timestep, inertia="shaped") \
+        if base.user else replace(base, robot=robot, timestep=timestep,
+                                  control_period=timestep, inertia="shaped")
     x0 = force / ke
     w2 = min(max(2.0 * ke / be if be > 0 else 40 * math.pi, 2 * math.pi), 40 * math.pi)
     w1 = w2 / 3.7

@@ -21,8 +21,10 @@ Pinocchio parses (``buildModelFromMJCF``). Panda and UR5 keep their hand-set tab
   default plate), seeded by the SRDF reference posture (UR: the UR5 home; else 0).
 * **plate point**: searched in front of the first controlled joint (+x, at least 100 mm
   above the base if any such point is reachable, heights near the shoulder first): the reachable
-  point (IK error <= 1e-8 at 0, +-20 mm along the normal and +-30 mm along x and y) whose
-  posture is farthest from the joint limits.
+  point (IK error <= 1e-8 at 0, +-20 mm along the normal and +-30 mm along x and y; the
+  posture not singular, smallest singular value of the tip Jacobian >= 0.02, and gravity
+  needing at most half of each effort limit) with the largest (distance to the joint limits,
+  as a fraction of their range) x (that smallest singular value).
 * **limits**: the URDF's position and effort limits; an effort of 0 or none means no torque
   limit (inf, said in the notes).
 * **meshes**: visual elements are dropped (collisions are off: meshes are drawn only);
@@ -64,6 +66,8 @@ URDF_OVERRIDE = {"ur3": "ur3_robot.urdf"}
 UR_HOME = (0.0, -1.5708, 1.5708, -1.5708, -1.5708, 0.0)  #: the UR5 home, the UR family's seed
 MIN_JOINTS = 6  #: the OSC holds 5 directions and drives 1: at least 6 controlled joints
 IK_TOL = 1e-8
+MIN_SINGULAR = 0.02  #: smallest singular value of the tip Jacobian at a derived home
+MAX_GRAVITY_RATIO = 0.5  #: largest |g(q)|/effort limit at a derived home
 MIN_PLATE_HEIGHT = 0.1  #: a derived plate point is at least this high above the base [m]
 
 
@@ -191,6 +195,28 @@ def _z_to(a: np.ndarray) -> np.ndarray:
     return np.column_stack([x, np.cross(z, x), z])
 
 
+def _fix_inertia(link: ET.Element) -> bool:
+    """Make a massive link's inertia physical (MuJoCo refuses others): diagonal, each moment
+    the largest principal one; True when changed."""
+    inert = link.find("inertial")
+    if inert is None or inert.find("mass") is None or inert.find("inertia") is None:
+        return False
+    if float(inert.find("mass").get("value", "0")) <= 0:  # type: ignore[union-attr]
+        return False
+    i = inert.find("inertia")
+    mat = np.array([[float(i.get(a, "0")) for a in row] for row in  # type: ignore[union-attr]
+                    (("ixx", "ixy", "ixz"), ("ixy", "iyy", "iyz"), ("ixz", "iyz", "izz"))])
+    ev = np.linalg.eigvalsh(mat)
+    if ev[0] > 0 and ev[0] + ev[1] >= ev[2] * (1 + 1e-9):
+        return False
+    big = max(float(ev[2]), 1e-8)
+    for a in ("ixx", "iyy", "izz"):
+        i.set(a, repr(big))  # type: ignore[union-attr]
+    for a in ("ixy", "ixz", "iyz"):
+        i.set(a, "0")  # type: ignore[union-attr]
+    return True
+
+
 def _box_for(link: ET.Element) -> ET.Element | None:
     """A collision box with the link's inertia (equal principal moments), at its centre of
     mass; None without an inertial."""
@@ -291,6 +317,10 @@ def process_urdf(text: str, key: str, base: Path, package_dirs: tuple[str, ...],
                  or float(lim.get("effort", "0")) <= 0.0]
     if no_effort:
         notes.append(f"no effort limit (0 or none) on {', '.join(no_effort)}: no torque limit")
+    fixed = [lk.get("name", "") for lk in links.values() if _fix_inertia(lk)]
+    if fixed:
+        notes.append(f"inertia not physical (a principal moment <= 0 or above the sum of the "
+                     f"others) on {', '.join(fixed)}: set to its largest moment about each axis")
     n_box = 0
     for lk in links.values():
         for vis in lk.findall("visual"):
@@ -475,12 +505,16 @@ def search_plate(pm: pin.Model, seed: np.ndarray, tip_radius: float = 0.02
                     pd.oMf[fid].translation - pd.oMi[pm.njoints - 1].translation))
     lo, hi = pm.lowerPositionLimit, pm.upperPositionLimit
     span = np.where(np.isfinite(hi - lo), hi - lo, 4 * math.pi)
+    effort = np.where(pm.effortLimit > 0, pm.effortLimit, np.inf)
     rot = _down(pm, pd, fid, seed)
     rng = np.random.default_rng(0)  # deterministic extra seeds while nothing is reachable
     lo_f, hi_f = np.maximum(lo, -math.pi), np.minimum(hi, math.pi)
     seeds = [np.clip(seed + rng.uniform(-1.0, 1.0, pm.nq), lo, hi) for _ in range(3)] \
         + [rng.uniform(lo_f, hi_f) for _ in range(3)]
     best: tuple[float, np.ndarray, np.ndarray] | None = None
+    heavy = f"holding its weight takes > {MAX_GRAVITY_RATIO:.0%} of an effort limit"
+    why: dict[str, int] = {"unreachable": 0, "singular": 0, heavy: 0,
+                           "unreachable 20-30 mm around it": 0}
     groups = [[np.array([shoulder[0] + f * reach, y, max(shoulder[2] + g * reach, zmin)])
                for f in (0.45, 0.55, 0.35, 0.65) for g in (-0.1, -0.25, 0.05, 0.15)]
               for zmin in (MIN_PLATE_HEIGHT, -math.inf) for y in (shoulder[1], 0.0)]
@@ -496,9 +530,20 @@ def search_plate(pm: pin.Model, seed: np.ndarray, tip_radius: float = 0.02
                     break
                 q, err = _ik(pm, pd, fid, target, s0)
             if err > IK_TOL:
+                why["unreachable"] += 1
                 continue
-            margin = float(np.min(np.minimum(q - lo, hi - q) / span))
+            jac = pin.computeFrameJacobian(pm, pd, q, fid, pin.LOCAL_WORLD_ALIGNED)
+            grav = np.abs(pin.computeGeneralizedGravity(pm, pd, q)) / effort
+            sv = float(np.linalg.svd(jac, compute_uv=False)[-1])
+            if sv < MIN_SINGULAR:
+                why["singular"] += 1
+                continue
+            # score: distance to the joint limits times distance to a singularity
+            margin = float(np.min(np.minimum(q - lo, hi - q) / span)) * sv
             if best is not None and margin <= best[0]:
+                continue
+            if float(np.max(grav)) > MAX_GRAVITY_RATIO:
+                why[heavy] += 1
                 continue
             ok = all(_ik(pm, pd, fid, pin.SE3(rot, c + np.array(d)), q)[1] <= IK_TOL
                      for d in ((0, 0, tip_radius + 0.02), (0, 0, tip_radius - 0.005),
@@ -506,8 +551,12 @@ def search_plate(pm: pin.Model, seed: np.ndarray, tip_radius: float = 0.02
                                (0, 0.03, tip_radius), (0, -0.03, tip_radius)))
             if ok:
                 best = (margin, c, q)
+            else:
+                why["unreachable 20-30 mm around it"] += 1
     if best is None:
-        raise ValueError("no reachable plate point in front of the robot")
+        detail = ", ".join(f"{n} {k}" for k, n in why.items() if n)
+        raise ValueError(f"no plate point in front of the robot with the tool down "
+                         f"({sum(why.values())} candidates: {detail})")
     _, c, q = best
     return (round(1000 * float(c[0]), 1), round(1000 * float(c[1]), 1),
             round(1000 * float(c[2]), 1)), q

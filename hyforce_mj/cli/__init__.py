@@ -32,6 +32,7 @@ from . import (
     laws,
     montecarlo,
     plot,
+    robots,
     run,
     setup,
     slide,
@@ -44,7 +45,7 @@ from .args import Parser, glue_ranges
 EXIT_OK, EXIT_INPUT, EXIT_RUN = 0, 2, 3
 EXIT_PIPE = 141  #: stdout closed early (128 + SIGPIPE): quiet, see the module docstring
 VERBS: tuple[ModuleType, ...] = (design, run, compare, calibrate, solref, setup, sweep,
-                                 montecarlo, basin, slide, video, figures, plot, laws)
+                                 montecarlo, basin, slide, video, figures, plot, laws, robots)
 DESCRIPTION = "hybrid contact detection and force regulation testbed (units: N, mm, s)"
 
 

@@ -52,12 +52,69 @@ from hyforce_mj.errors import ScenarioError
 #: the example-robot-data arms that run (hyforce_mj.arm.source derives their defaults;
 #: tests/test_robots.py checks this list against the derivation)
 ROBOT_NAMES: tuple[str, ...] = (
-    "panda", "ur5", "panda_collision", "ur3", "ur3_gripper", "ur3_limited", "ur5_gripper",
-    "ur5_limited", "ur10", "ur10_limited", "kinova", "xarm7", "z1", "bravo7_no_ee",
-    "bravo7_gripper", "talos_arm", "baxter", "tiago", "tiago_no_hand", "tiago_dual",
-    "tiago_pro")
+    "panda", "ur5", "z1", "baxter", "kinova", "panda_collision", "alex_nub_hands",
+    "alex_psyonic_hands", "tiago", "tiago_dual", "tiago_no_hand", "tiago_pro", "ur3",
+    "ur3_gripper", "ur3_limited", "ur5_gripper", "ur5_limited", "ur10", "ur10_limited",
+    "xarm7",)
+_FLOATING = "floating base (example-robot-data loads it with a free-flyer root)"
+_UNREACHABLE = "no plate point in front of it that it reaches with the tool down"
+_WEAK = ("no plate point in front of it where holding its weight takes <= 50 % of each "
+         "effort limit")
 #: the loaders that do not run, and why (checked against the derivation by the tests)
-REFUSED_ROBOTS: dict[str, str] = {}
+REFUSED_ROBOTS: dict[str, str] = {
+    "centauro": _FLOATING,
+    "b1": _FLOATING,
+    "bravo7_gripper": _WEAK,
+    "bravo7_no_ee": _WEAK,
+    "falcon_bravo7_no_ee": _FLOATING,
+    "falcon_bravo7_gripper": _FLOATING,
+    "bluevolta_bravo7_no_ee": _FLOATING,
+    "bluevolta_bravo7_gripper": _FLOATING,
+    "go1": _FLOATING,
+    "go2": _FLOATING,
+    "a1": _FLOATING,
+    "g1": _FLOATING,
+    "g1_with_hands": _FLOATING,
+    "b1_z1": _FLOATING,
+    "anymal": _FLOATING,
+    "anymal_c": _FLOATING,
+    "anymal_kinova": _FLOATING,
+    "asr_twodof": "2 arm joints: the task needs >= 6 (5 held directions and the normal)",
+    "cassie": _FLOATING,
+    "double_pendulum": "2 arm joints: the task needs >= 6 (5 held directions and the normal)",
+    "double_pendulum_continuous": "2 arm joints: the task needs >= 6 (5 held directions and the normal)",
+    "double_pendulum_simple": "2 arm joints: the task needs >= 6 (5 held directions and the normal)",
+    "hector": _FLOATING,
+    "hextilt": _FLOATING,
+    "human": _FLOATING,
+    "hyq": _FLOATING,
+    "icub": _FLOATING,
+    "icub_reduced": _FLOATING,
+    "iris": _FLOATING,
+    "laikago": _FLOATING,
+    "alexander": _FLOATING,
+    "alex_sake_hands": _UNREACHABLE,
+    "allegro_right_hand": "4 arm joints: the task needs >= 6 (5 held directions and the normal)",
+    "allegro_left_hand": "4 arm joints: the task needs >= 6 (5 held directions and the normal)",
+    "quadruped": _FLOATING,
+    "romeo": _FLOATING,
+    "simple_humanoid": _FLOATING,
+    "simple_humanoid_classical": _FLOATING,
+    "bolt": _FLOATING,
+    "borinot": _FLOATING,
+    "so100": _FLOATING,
+    "so101": _FLOATING,
+    "solo8": _FLOATING,
+    "solo12": _FLOATING,
+    "finger_edu": "3 arm joints: the task needs >= 6 (5 held directions and the normal)",
+    "pr2": _FLOATING,
+    "talos": _FLOATING,
+    "talos_box": _FLOATING,
+    "talos_arm": _UNREACHABLE,
+    "talos_legs": _FLOATING,
+    "talos_full": _FLOATING,
+    "talos_full_box": _FLOATING,
+}
 INERTIA_MODES: tuple[str, ...] = ("shaped", "natural")
 #: plate surface point [mm] used when ``plate_position`` is not given (reachable, tool down)
 DEFAULT_PLATE_POSITION: dict[str, tuple[float, float, float]] = {

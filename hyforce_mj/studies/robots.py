@@ -41,25 +41,31 @@ class RobotInfo:
 
 
 def robots() -> list[RobotInfo]:
-    """Every loader of the installed example-robot-data (the runnable first, by name)."""
-    from ..arm.source import Refused, erd_names
+    """Every loader of the installed example-robot-data (the runnable first, by name): the
+    runnable ones derived (:func:`hyforce_mj.arm.source.erd_model`), the refused ones with
+    ``REFUSED_ROBOTS``' reason (a loader in neither list is derived)."""
     from ..arm.model import robot_model
-    from ..scenario.arm import ArmConfig, ROBOT_NAMES
+    from ..arm.source import Refused, erd_names
+    from ..scenario.arm import REFUSED_ROBOTS, ROBOT_NAMES, ArmConfig
 
     out = []
     for name in erd_names():
+        if name in REFUSED_ROBOTS:
+            out.append(RobotInfo(name, False, reason=REFUSED_ROBOTS[name]))
+            continue
         try:
-            if name not in ROBOT_NAMES:
+            if name in ROBOT_NAMES:
+                rm = robot_model(ArmConfig(robot=name))
+            else:
                 from ..arm.source import erd_model
 
-                erd_model(name)
-                raise Refused("arm.robot", f"{name}: runs but is not in ROBOT_NAMES")
-            rm = robot_model(ArmConfig(robot=name))
-            out.append(RobotInfo(name, True, len(rm.joints), rm.tool_frame,
-                                 tuple(rm.plate_point_mm), rm.notes))  # type: ignore[arg-type]
+                rm = erd_model(name)
+            out.append(RobotInfo(name, name in ROBOT_NAMES, len(rm.joints), rm.tool_frame,
+                                 tuple(rm.plate_point_mm), rm.notes,  # type: ignore[arg-type]
+                                 "" if name in ROBOT_NAMES else "derives, but not in "
+                                 "ROBOT_NAMES (a newer example-robot-data)"))
         except Refused as e:
-            out.append(RobotInfo(name, False, reason=e.message.split(": ", 1)[-1]
-                                 if e.message.startswith(f"{name}: ") else e.message))
+            out.append(RobotInfo(name, False, reason=e.message.removeprefix(f"{name}: ")))
     return sorted(out, key=lambda r: (not r.runs, r.name))
 
 
