@@ -32,7 +32,7 @@ import mujoco
 import numpy as np
 import pinocchio as pin
 
-from hyforce_mj.arm.source import TIP, Refused, RobotModel, erd_model, user_model
+from hyforce_mj.arm.source import TIP, Refused, RobotModel, check_mass_parity, erd_model, user_model
 from hyforce_mj.scenario.arm import DEFAULT_PLATE_POSITION, ArmConfig
 from hyforce_mj.units import mm_to_m
 
@@ -239,6 +239,8 @@ def build_world(config: ArmConfig, mu: float = 0.0, wrist: bool = False) -> Worl
     for j in range(1, pm.njoints):  # same joint order in both engines
         if pm.names[j] != m.joint(j - 1).name:
             raise RuntimeError(f"joint order differs: {pm.names[j]} vs {m.joint(j - 1).name}")
+    if rm.kind == "mjcf":
+        check_mass_parity(m, pm, np.array(rm.home) if rm.home else np.zeros(pm.nq), "arm.mjcf")
     rot = plate_rotation(np.asarray(config.plate_normal))
     tau_limit = pm.effortLimit.copy()
     tau_limit[~(tau_limit > 0.0)] = np.inf  # effort 0 or none: no torque limit (source notes)

@@ -28,6 +28,7 @@ from hyforce_mj.arm.contact import set_plate_contact
 from hyforce_mj.arm.loop import InnerLoop, make_loop
 from hyforce_mj.arm.model import World, build_world, resolved_config
 from hyforce_mj.arm.osc import OSC
+from hyforce_mj.arm.source import solve_ik
 from hyforce_mj.errors import InputError, RunError, ScenarioError
 from hyforce_mj.scenario.arm import ArmConfig, check_friction
 from hyforce_mj.scenario.task import Motion, TaskConfig
@@ -47,32 +48,6 @@ def tool_rotation(world: World, q_ref: np.ndarray) -> np.ndarray:
         x = world.plate_rotation[:, 0]
     x /= np.linalg.norm(x)
     return np.column_stack([x, np.cross(z, x), z])
-
-
-def solve_ik(world: World, target: pin.SE3, q0: np.ndarray, iters: int = 300,
-             tol: float = 1e-11) -> tuple[np.ndarray, float]:
-    """Damped least squares on log6(oMtip^-1 target) (local frame), within joint limits.
-
-    Deterministic (start q0, fixed damping 1e-6, posture pull to q0 in the null space).
-    Returns q and the final error norm.
-    """
-    pm, pd, fid = world.pin_model, world.pin_data, world.tip_frame
-    q = q0.copy()
-    err = np.inf
-    for _ in range(iters):
-        pin.framesForwardKinematics(pm, pd, q)
-        e = pin.log6(pd.oMf[fid].actInv(target)).vector
-        err = float(np.linalg.norm(e))
-        if err < tol:
-            break
-        jac = pin.computeFrameJacobian(pm, pd, q, fid, pin.LOCAL)
-        jjt = jac @ jac.T + 1e-6 * np.eye(6)
-        dq = jac.T @ np.linalg.solve(jjt, e)
-        if pm.nv > 6 and err > 1e-4:  # posture pull only far from the solution
-            null = np.eye(pm.nv) - jac.T @ np.linalg.solve(jjt, jac)
-            dq += null @ (0.1 * (q0 - q))
-        q = np.clip(q + dq, world.q_lower, world.q_upper)
-    return q, err
 
 
 CONTACT_STEP_BOUND = 0.3  #: largest sqrt(ke/m_true)*timestep accepted (m_true: the real tip mass)

@@ -40,6 +40,7 @@ import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
+from types import SimpleNamespace
 from typing import Any
 
 import mujoco
@@ -90,7 +91,11 @@ class RobotModel:
     def mj_spec(self) -> mujoco.MjSpec:
         """MuJoCo's spec of the arm with the tip body."""
         if self.kind == "urdf":
-            return mujoco.MjSpec.from_string(self.text)
+            spec = mujoco.MjSpec.from_string(self.text)
+            if self.path:  # derived or the user's: thin meshes compile as shells (drawn only)
+                for mesh in spec.meshes:
+                    mesh.inertia = mujoco.mjtMeshInertia.mjMESH_INERTIA_SHELL
+            return spec
         return _mjcf_spec(self.path, self.joints, self.tool_frame, self.tip_placement)
 
     def pin_model(self) -> pin.Model:
@@ -391,14 +396,36 @@ def _mjcf_spec(path: str, joints: tuple[str, ...], tool: str, tip: tuple[float, 
         if j.name not in joints:
             spec.delete(j)
         else:
-            j.damping = 0.0
-            j.armature = 0.0
-            j.frictionloss = 0.0
+            for attr in ("damping", "armature", "frictionloss", "stiffness"):
+                v = getattr(j, attr)
+                setattr(j, attr, np.zeros_like(v) if np.ndim(v) else 0.0)
     for k in list(spec.keys):
         spec.delete(k)
     body, _, _ = _mjcf_tool(spec, tool, "arm.tool_frame")
-    spec.body(body).add_body(name=TIP, pos=list(tip[:3]), quat=list(tip[3:]))
+    tipb = spec.body(body).add_body(name=TIP, pos=list(tip[:3]), quat=list(tip[3:]))
+    tipb.explicitinertial = True  # massless: the tip sphere added later weighs nothing
+    tipb.mass = 0.0
+    tipb.inertia = [0.0, 0.0, 0.0]
     return spec
+
+
+MASS_PARITY_TOL = 1e-9  #: largest relative difference of M(q) between the engines (MJCF)
+
+
+def check_mass_parity(m: mujoco.MjModel, pm: pin.Model, q: np.ndarray, key: str) -> None:
+    """Refuse (``key``) an MJCF whose two models disagree on M(q) (e.g. a body without an
+    ``<inertial>``: MuJoCo takes it from the geoms, Pinocchio does not)."""
+    d = mujoco.MjData(m)
+    d.qpos[:] = q
+    mujoco.mj_forward(m, d)
+    mm = np.zeros((m.nv, m.nv))
+    mujoco.mj_fullM(m, mm, d.qM) if hasattr(d, "qM") else mujoco.mj_fullM(m, d, mm)
+    mp = pin.crba(pm, pm.createData(), q)
+    mp = np.triu(mp) + np.triu(mp, 1).T
+    err = float(np.max(np.abs(mm - mp)) / max(float(np.max(np.abs(mp))), 1e-12))
+    if not err <= MASS_PARITY_TOL:
+        raise Refused(key, f"MuJoCo and Pinocchio disagree on the mass matrix by {err:.1e} "
+                           "(relative): give every moving body an explicit <inertial>")
 
 
 def _mjcf_pin(path: str, joints: tuple[str, ...], tool: str, tip: tuple[float, ...]
@@ -457,6 +484,32 @@ def mjcf_model(path: str, tool_frame: str | None, joints: tuple[str, ...] | None
 
 
 # -- the default posture and plate point ---------------------------------------------------------
+def solve_ik(world: Any, target: pin.SE3, q0: np.ndarray, iters: int = 300,
+             tol: float = 1e-11) -> tuple[np.ndarray, float]:
+    """Damped least squares on log6(oMtip^-1 target) (local frame), within joint limits.
+
+    Deterministic (start q0, fixed damping 1e-6, posture pull to q0 in the null space).
+    Returns q and the final error norm.
+    """
+    pm, pd, fid = world.pin_model, world.pin_data, world.tip_frame
+    q = q0.copy()
+    err = np.inf
+    for _ in range(iters):
+        pin.framesForwardKinematics(pm, pd, q)
+        e = pin.log6(pd.oMf[fid].actInv(target)).vector
+        err = float(np.linalg.norm(e))
+        if err < tol:
+            break
+        jac = pin.computeFrameJacobian(pm, pd, q, fid, pin.LOCAL)
+        jjt = jac @ jac.T + 1e-6 * np.eye(6)
+        dq = jac.T @ np.linalg.solve(jjt, e)
+        if pm.nv > 6 and err > 1e-4:  # posture pull only far from the solution
+            null = np.eye(pm.nv) - jac.T @ np.linalg.solve(jjt, jac)
+            dq += null @ (0.1 * (q0 - q))
+        q = np.clip(q + dq, world.q_lower, world.q_upper)
+    return q, err
+
+
 def _ik(pm: pin.Model, pd: pin.Data, fid: int, target: pin.SE3, q0: np.ndarray,
         iters: int = 400) -> tuple[np.ndarray, float]:
     """Damped least squares to ``target`` (as arm.plant.solve_ik), within the limits; steps
@@ -507,6 +560,8 @@ def search_plate(pm: pin.Model, seed: np.ndarray, tip_radius: float = 0.02
     span = np.where(np.isfinite(hi - lo), hi - lo, 4 * math.pi)
     effort = np.where(pm.effortLimit > 0, pm.effortLimit, np.inf)
     rot = _down(pm, pd, fid, seed)
+    # the plant's IK (arm.plant) from the candidate home must reach the nearby starts
+    arm = SimpleNamespace(pin_model=pm, pin_data=pd, tip_frame=fid, q_lower=lo, q_upper=hi)
     rng = np.random.default_rng(0)  # deterministic extra seeds while nothing is reachable
     lo_f, hi_f = np.maximum(lo, -math.pi), np.minimum(hi, math.pi)
     seeds = [np.clip(seed + rng.uniform(-1.0, 1.0, pm.nq), lo, hi) for _ in range(3)] \
@@ -545,7 +600,7 @@ def search_plate(pm: pin.Model, seed: np.ndarray, tip_radius: float = 0.02
             if float(np.max(grav)) > MAX_GRAVITY_RATIO:
                 why[heavy] += 1
                 continue
-            ok = all(_ik(pm, pd, fid, pin.SE3(rot, c + np.array(d)), q)[1] <= IK_TOL
+            ok = all(solve_ik(arm, pin.SE3(rot, c + np.array(d)), q)[1] <= IK_TOL
                      for d in ((0, 0, tip_radius + 0.02), (0, 0, tip_radius - 0.005),
                                (0.03, 0, tip_radius), (-0.03, 0, tip_radius),
                                (0, 0.03, tip_radius), (0, -0.03, tip_radius)))

@@ -52,10 +52,9 @@ from hyforce_mj.errors import ScenarioError
 #: the example-robot-data arms that run (hyforce_mj.arm.source derives their defaults;
 #: tests/test_robots.py checks this list against the derivation)
 ROBOT_NAMES: tuple[str, ...] = (
-    "panda", "ur5", "z1", "baxter", "kinova", "panda_collision", "alex_nub_hands",
-    "alex_psyonic_hands", "tiago", "tiago_dual", "tiago_no_hand", "tiago_pro", "ur3",
-    "ur3_gripper", "ur3_limited", "ur5_gripper", "ur5_limited", "ur10", "ur10_limited",
-    "xarm7",)
+    "panda", "ur5", "z1", "baxter", "kinova", "panda_collision", "tiago", "tiago_dual",
+    "tiago_no_hand", "tiago_pro", "ur3", "ur3_gripper", "ur3_limited", "ur5_gripper",
+    "ur5_limited", "ur10", "ur10_limited", "xarm7")
 _FLOATING = "floating base (example-robot-data loads it with a free-flyer root)"
 _UNREACHABLE = "no plate point in front of it that it reaches with the tool down"
 _WEAK = ("no plate point in front of it where holding its weight takes <= 50 % of each "
@@ -93,6 +92,8 @@ REFUSED_ROBOTS: dict[str, str] = {
     "iris": _FLOATING,
     "laikago": _FLOATING,
     "alexander": _FLOATING,
+    "alex_nub_hands": _UNREACHABLE,
+    "alex_psyonic_hands": _UNREACHABLE,
     "alex_sake_hands": _UNREACHABLE,
     "allegro_right_hand": "4 arm joints: the task needs >= 6 (5 held directions and the normal)",
     "allegro_left_hand": "4 arm joints: the task needs >= 6 (5 held directions and the normal)",

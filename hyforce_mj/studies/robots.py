@@ -142,11 +142,16 @@ def main(argv: list[str] | None = None) -> int:
     when no name is given)."""
     import sys
 
-    names = list(argv if argv is not None else sys.argv[1:]) or \
-        [r.name for r in robots() if r.runs]
+    from ..scenario.arm import ROBOT_NAMES
+
+    names = list(argv if argv is not None else sys.argv[1:]) or list(ROBOT_NAMES)
     rows = []
     for n in names:
-        rows.append(robot_row(n))
+        try:
+            rows.append(robot_row(n))
+        except Exception as e:  # noqa: BLE001 (a study: one robot's failure is its row)
+            print(f"| {n} | failed: {type(e).__name__}: {str(e).splitlines()[0]} |", flush=True)
+            continue
         print(table(rows[-1:]).splitlines()[-1], flush=True)
     print(table(rows))
     return 0
