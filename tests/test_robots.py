@@ -31,6 +31,7 @@ def _example():
 
 
 MJCF = """<mujoco model="six">
+  <compiler angle="radian"/>
   <worldbody>
     <body name="base">
       <inertial pos="0 0 0.05" mass="4" diaginertia="0.01 0.01 0.01"/>
@@ -104,7 +105,7 @@ def test_derived_defaults_of_ur10_kinova_xarm7_z1() -> None:
     """Tool frame, controlled joints, a reachable non-singular home with the tool along -z."""
     import pinocchio as pin
 
-    from hyforce_mj.arm.model import build_world
+    from hyforce_mj.arm.model import build_world, robot_model
 
     expect = {"ur10": ("tool0", 6), "kinova": ("j2s6s200_end_effector", 6),
               "xarm7": ("link_eef", 7), "z1": ("gripperMover", 6)}
@@ -119,7 +120,10 @@ def test_derived_defaults_of_ur10_kinova_xarm7_z1() -> None:
         np.testing.assert_allclose(tip.rotation[:, 2], [0, 0, -1], atol=1e-7)
         assert np.all(w.q_home >= w.q_lower) and np.all(w.q_home <= w.q_upper)
         assert np.all(np.isfinite(w.tau_limit) & (w.tau_limit > 0))
-        assert pm.frames[pm.frames[w.tip_frame].parentFrame].name == tool
+        assert robot_model(ArmConfig(robot=name)).tool_frame == tool
+        # the tip centre is 30 mm beyond the tool frame (derived arms, as UR's tool0)
+        assert np.linalg.norm(tip.translation - pd.oMf[pm.getFrameId(tool)].translation) == \
+            pytest.approx(0.03, abs=1e-12)
         assert w.plate_point[2] >= 0.1  # above the floor
 
 

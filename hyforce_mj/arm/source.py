@@ -570,7 +570,7 @@ def search_plate(pm: pin.Model, seed: np.ndarray, tip_radius: float = 0.02
     heavy = f"holding its weight takes > {MAX_GRAVITY_RATIO:.0%} of an effort limit"
     why: dict[str, int] = {"unreachable": 0, "singular": 0, heavy: 0,
                            "unreachable 20-30 mm around it": 0}
-    groups = [[np.array([shoulder[0] + f * reach, y, max(shoulder[2] + g * reach, zmin)])
+    groups = [[np.round([shoulder[0] + f * reach, y, max(shoulder[2] + g * reach, zmin)], 4)
                for f in (0.45, 0.55, 0.35, 0.65) for g in (-0.1, -0.25, 0.05, 0.15)]
               for zmin in (MIN_PLATE_HEIGHT, -math.inf) for y in (shoulder[1], 0.0)]
     for grp in groups:
