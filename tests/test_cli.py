@@ -28,7 +28,8 @@ def test_bare_and_version_print_the_verbs(capsys: pytest.CaptureFixture[str]) ->
     assert lines[0].startswith(f"hyforce {hy.__version__}: ")
     listed = [ln.split()[0] for ln in lines if ln.startswith("  ")]
     assert listed == NAMES == ["design", "run", "compare", "calibrate", "solref", "setup", "sweep",
-                               "montecarlo", "basin", "slide", "video", "figures", "plot", "laws"]
+                               "montecarlo", "basin", "slide", "video", "figures", "plot", "laws",
+                               "robots"]
     for v in VERBS:  # one line each, the verb's summary
         assert f"  {v.NAME:<10}  {v.SUMMARY}" in lines
 
@@ -140,8 +141,11 @@ def test_field_maps_point_at_real_flags(verb) -> None:
 
 def test_domain_field_reported_as_the_flag(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["calibrate", "--ke", "10", "--be", "0.3", "--robot", "kuka"]) == 2
+    from hyforce_mj.scenario.arm import ROBOT_NAMES
+
     assert capsys.readouterr().err == ("hyforce: error: --robot: unknown robot 'kuka'; valid: "
-                                       "panda, ur5\n")
+                                       f"{', '.join(ROBOT_NAMES)}, or your own (arm.urdf / "
+                                       "arm.mjcf)\n")
     assert main(["video", str(NOMINAL), "--out", str(tmp_path / "x.avi")]) == 2
     err = capsys.readouterr().err
     assert err.startswith("hyforce: error: --out: must end in .mp4") and err.count("\n") == 1

@@ -38,3 +38,19 @@ def test_notebook_tour(tmp_path: Path) -> None:
         assert p.parent == tmp_path / "figs" and p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
         assert p.stat().st_size > 10_000
     assert float(v["arm.final_x1_mm"]) == pytest.approx(0.8, abs=0.05)  # at 1.5 s, settling
+
+
+def test_your_robot(tmp_path: Path) -> None:
+    """examples/your_robot.py writes its own 6-joint URDF and the arm follows the reduced
+    model on it within 1 % of fd/ke (and of fd)."""
+    r = subprocess.run([sys.executable, str(ROOT / "examples" / "your_robot.py"),
+                        str(tmp_path / "out")], capture_output=True, text=True, timeout=600,
+                       cwd=tmp_path)
+    assert r.returncode == 0, r.stderr[-3000:]
+    v = dict(ln.split(" = ", 1) for ln in r.stdout.splitlines())
+    assert v["robot"] == "my_arm" and v["joints"] == "6"
+    assert (tmp_path / "out" / "my_arm.urdf").is_file()
+    assert float(v["fd_over_ke_mm"]) == 0.5
+    assert float(v["max_dx_rel"]) < 0.01 and float(v["force_err_rel"]) < 0.01
+    assert v["switches"] == "1 1"
+    assert 0 < float(v["peak_torque_ratio"]) < 1

@@ -65,7 +65,7 @@ def calibrate(robot: str, ke: float, be: float, timestep: float | None = None,
     if robot not in ROBOT_NAMES and not (config is not None and config.user):
         raise InputError("calibrate.robot",
                          f"unknown robot {robot!r}; valid: {', '.join(ROBOT_NAMES)}, or your "
-                         "own (config=ArmConfig(urdf=..., tool_frame=...))")
+                         "own (arm.urdf / arm.mjcf)")
     base = config if config is not None else ArmConfig(robot=robot)
     if timestep is None:
         timestep = base.timestep

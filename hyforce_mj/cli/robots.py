@@ -13,7 +13,7 @@ from .output import check_out, emit
 NAME = "robots"
 SUMMARY = "the arms that run (joints, tool frame, plate point) and those refused, with why"
 EXAMPLE = "hyforce robots   (hyforce robots --table ur10 kinova: measure them)"
-FLAGS: dict[str, str] = {"arm.robot": "NAME"}
+FLAGS: dict[str, str] = {}
 
 
 def add_parser(sub: Any) -> argparse.ArgumentParser:
