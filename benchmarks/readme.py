@@ -83,6 +83,9 @@ SCENARIOS = (
     ("arm_tilted", "plate tilted 30 degrees"),
     ("arm_noisy", "sigma = 0.5 N force noise on the arm"),
     ("arm_ur5", "the UR5 through the same code path"),
+    ("arm_ur10", "the UR10 (example-robot-data), plate point and home derived"),
+    ("arm_kinova", "the Kinova Jaco 2 (6 DoF; .dae meshes replaced), plate point derived"),
+    ("arm_xarm7", "the xArm7 (7 DoF, redundant), plate point and home derived"),
     ("arm_natural_mass", "no inertia shaping: the arm's own mass along the normal, design redone"),
     ("mismatch_ke25", "designed for ke = 10 N/mm, presses on ke = 25 N/mm"),
     ("robust_box", "robust design over ke in [5, 20], be in [0.2, 0.4], run on the corner "
