@@ -319,6 +319,38 @@ def test_user_refusals_name_the_key(tmp_path: Path, urdf: Path, mjcf: Path) -> N
             f"mesh not found: {tmp_path / 'meshes' / 'l2.stl'}")
 
 
+def _stl(path: Path) -> None:
+    """A binary STL tetrahedron (10 mm)."""
+    import struct
+
+    v = [(0, 0, 0), (0.01, 0, 0), (0, 0.01, 0), (0, 0, 0.01)]
+    faces = [(0, 2, 1), (0, 1, 3), (0, 3, 2), (1, 2, 3)]
+    data = b"\0" * 80 + struct.pack("<I", len(faces))
+    for f in faces:
+        data += struct.pack("<3f", 0, 0, 0)
+        for i in f:
+            data += struct.pack("<3f", *v[i])
+        data += b"\0\0"
+    path.write_bytes(data)
+
+
+def test_package_meshes_are_found_in_package_dirs(tmp_path: Path, urdf: Path) -> None:
+    from hyforce_mj.arm.model import build_world
+
+    (tmp_path / "pkgs" / "my_arm_description" / "meshes").mkdir(parents=True)
+    _stl(tmp_path / "pkgs" / "my_arm_description" / "meshes" / "l2.stl")
+    text = urdf.read_text().replace(
+        '<geometry><box size="0.06 0.06 0.35"/></geometry>',
+        '<geometry><mesh filename="package://my_arm_description/meshes/l2.stl"/></geometry>')
+    (tmp_path / "pkg.urdf").write_text(text)
+    w = build_world(_user(tmp_path / "pkg.urdf", tool_frame="tool",
+                          package_dirs=[str(tmp_path / "pkgs")]))
+    assert w.mj_model.nmesh == 1 and w.mj_model.body("l2").mass[0] == pytest.approx(3.402)
+    with pytest.raises(ScenarioError) as e:
+        build_world(_user(tmp_path / "pkg.urdf", tool_frame="tool"))
+    _refusal(e, "arm.urdf", "mesh not found: package://my_arm_description/meshes/l2.stl")
+
+
 def test_scenario_key_refusals() -> None:
     with pytest.raises(ScenarioError) as e:
         arm_config_from_dict({"urdf": "a.urdf"})

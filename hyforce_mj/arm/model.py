@@ -151,8 +151,10 @@ def robot_model(config: ArmConfig) -> RobotModel:
     """The robot both engines load: Panda and UR5 from :data:`ROBOTS` (hand-set), every other
     example-robot-data arm and the user's URDF/MJCF derived (:mod:`hyforce_mj.arm.source`)."""
     if config.user:
+        path = config.urdf or config.mjcf or ""
+        stamp = os.stat(path).st_mtime_ns if os.path.isfile(path) else 0
         return user_model(config.urdf, config.mjcf, config.package_dirs, config.tool_frame,
-                          config.joints, config.home)
+                          config.joints, config.home, stamp)
     spec = ROBOTS.get(config.robot)
     if spec is None:
         return erd_model(config.robot)
@@ -174,10 +176,11 @@ def resolved_config(config: ArmConfig) -> ArmConfig:
         return config
     from dataclasses import replace
 
-    point = robot_model(config).plate_point_mm
+    rm = robot_model(config)
+    point = rm.plate_point_mm
     if not all(np.isfinite(point)):
-        raise Refused("arm.plate_position", f"no reachable plate point found in front of the "
-                                            f"{config.robot}: give one")
+        why = rm.notes[-1] if rm.notes else "no plate point in front of the robot"
+        raise Refused("arm.plate_position", f"the {config.robot}: {why}; give one")
     return replace(config, plate_position=point)
 
 

@@ -150,7 +150,7 @@ def _chain(root: ET.Element, link: str) -> list[ET.Element]:
     while link in by_child:
         j = by_child[link]
         out.append(j)
-        link = j.find("parent").get("link")  # type: ignore[union-attr]
+        link = j.find("parent").get("link", "")  # type: ignore[union-attr]
     return out[::-1]
 
 
@@ -259,8 +259,8 @@ def process_urdf(text: str, key: str, base: Path, package_dirs: tuple[str, ...],
     except ET.ParseError as e:
         raise Refused(key, f"not a URDF: {e}") from None
     notes: list[str] = []
-    links = {lk.get("name"): lk for lk in root.findall("link")}
-    jnodes = {j.get("name"): j for j in root.findall("joint")}
+    links = {lk.get("name", ""): lk for lk in root.findall("link")}
+    jnodes = {j.get("name", ""): j for j in root.findall("joint")}
     for j in jnodes.values():
         if j.get("type") in ("floating", "planar"):
             raise Refused(key, f"floating base: joint {j.get('name')!r} is {j.get('type')} "
@@ -730,9 +730,10 @@ def erd_model(robot: str) -> RobotModel:
 @lru_cache(maxsize=32)
 def user_model(urdf: str | None, mjcf: str | None, package_dirs: tuple[str, ...],
                tool_frame: str | None, joints: tuple[str, ...] | None,
-               home: tuple[float, ...] | None) -> RobotModel:
+               home: tuple[float, ...] | None, stamp: int = 0) -> RobotModel:
     """The user's robot (``arm.urdf`` or ``arm.mjcf``): checks, the tip on the tool frame's
-    origin (z = approach), the default plate point searched from ``home`` (or 0)."""
+    origin (z = approach), the default plate point searched from ``home`` (or 0). ``stamp``:
+    the file's modification time (a changed file is read again)."""
     key = "arm.urdf" if urdf is not None else "arm.mjcf"
     path = Path(urdf if urdf is not None else mjcf)  # type: ignore[arg-type]
     if not path.is_file():
@@ -758,7 +759,7 @@ def user_model(urdf: str | None, mjcf: str | None, package_dirs: tuple[str, ...]
         point, q = search_plate(pm, seed)
     except ValueError as e:
         point, q = (math.nan, math.nan, math.nan), seed
-        rm = _replace(rm, notes=rm.notes + (f"{e}: give arm.plate_position",))
+        rm = _replace(rm, notes=rm.notes + (str(e),))
     return _replace(rm, home=tuple(float(v) for v in (seed if home is not None else q)),
                     plate_point_mm=point)
 
