@@ -133,6 +133,11 @@ def test_kinova_dae_meshes_and_continuous_joints_are_said() -> None:
     notes = robot_model(ArmConfig(robot="kinova")).notes
     assert "3 continuous joint(s) run as revolute in [-2 pi, 2 pi]" in notes
     assert any(n.startswith("11 collision mesh(es) MuJoCo cannot read (.dae) replaced") for n in notes)
+    from hyforce_mj.loop.summary import run_notes
+
+    said = run_notes(load("arm_kinova"), "arm")  # each run says it, one line per change
+    assert said == tuple(f"arm.robot: {n}" for n in notes)
+    assert run_notes(load("arm_nominal"), "arm") == ()  # the Panda: nothing changed
 
 
 @pytest.mark.parametrize("name,words", [("so100", "floating base"), ("talos", "floating base"),

@@ -244,11 +244,18 @@ def coverage(machine: Any, q0: int, jumps: Sequence[Any]
 def run_notes(sc: Scenario, plant: str) -> tuple[str, ...]:
     """What a run of ``sc`` on ``plant`` ignores, one line each naming the key (as
     ``Scenario.notes`` do for what the validation changed): ``environment.mu`` on the reduced
-    model."""
+    model; on the arm, what its model changed (held joints, replaced meshes, no torque limits:
+    ``hyforce_mj.arm.source``)."""
     notes = []
     if plant == "reduced" and sc.environment.mu > 0:
         notes.append(f"environment.mu: {sc.environment.mu:g} is ignored on the reduced model "
                      "(it has no tangential motion; plate friction acts on the arm only)")
+    if plant == "arm" and sc.arm is not None:  # what the robot's model changed (arm.source)
+        from ..arm.model import robot_model
+
+        arm = sc.arm
+        key = "arm.urdf" if arm.urdf else "arm.mjcf" if arm.mjcf else "arm.robot"
+        notes += [f"{key}: {n}" for n in robot_model(arm).notes]
     return tuple(notes)
 
 
