@@ -28,7 +28,7 @@ from hyforce_mj.arm.contact import set_plate_contact
 from hyforce_mj.arm.loop import InnerLoop, make_loop
 from hyforce_mj.arm.model import World, build_world, resolved_config
 from hyforce_mj.arm.osc import OSC
-from hyforce_mj.arm.source import solve_ik
+from hyforce_mj.arm.search import solve_ik
 from hyforce_mj.errors import InputError, RunError, ScenarioError
 from hyforce_mj.scenario.arm import ArmConfig, check_friction
 from hyforce_mj.scenario.task import Motion, TaskConfig
