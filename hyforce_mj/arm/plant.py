@@ -24,11 +24,12 @@ import mujoco
 import numpy as np
 import pinocchio as pin
 
-from hyforce_mj.arm.contact import set_plate_contact
-from hyforce_mj.arm.loop import InnerLoop, make_loop
+from hyforce_mj.arm.contact import set_surface_contact
+from hyforce_mj.arm.loop import InnerLoop
 from hyforce_mj.arm.model import World, build_world, resolved_config
 from hyforce_mj.arm.osc import OSC
 from hyforce_mj.arm.search import solve_ik
+from hyforce_mj.arm.shapes import ShapeOSC, make_loop
 from hyforce_mj.errors import InputError, RunError, ScenarioError
 from hyforce_mj.scenario.arm import ArmConfig, check_friction
 from hyforce_mj.scenario.task import Motion, TaskConfig
@@ -74,6 +75,61 @@ def _farthest_start(world: World, rot: np.ndarray, x1_bad: float, tol: float = 0
     return good
 
 
+def check_inputs(config: ArmConfig, ke: float, be: float, mass: float, x1: float,
+                 x2: float) -> None:
+    """Refuse (InputError naming the field) a surface, mass or start an arm cannot run."""
+    for name, val, lo in (("environment.ke", ke, 0.0), ("environment.be", be, -1.0),
+                          ("plant.mass", mass, 0.0)):
+        if not (math.isfinite(val) and val > lo) or (name.endswith("be") and val < 0.0):
+            raise InputError(name, f"must be finite and {'>= 0' if name.endswith('be') else '> 0'}"
+                                   f", got {val}")
+    if not (math.isfinite(x1) and math.isfinite(x2)):
+        raise InputError("initial.x1", f"initial state must be finite, got ({x1}, {x2})")
+    if x1 >= 0.9 * config.tool_offset:
+        what = "tip radius" if config.tool == "sphere" else "flat tool's half thickness"
+        raise InputError("initial.x1", f"initial penetration {x1} mm exceeds 0.9 * the {what} "
+                                       f"({config.tool_offset} mm)")
+
+
+def check_timestep(config: ArmConfig, ke: float, natural_mass_kg: float) -> None:
+    """Refuse (InputError on ``arm.timestep``) a timestep with sqrt(ke/m_true)*dt above
+    CONTACT_STEP_BOUND (m_true [kg] the arm's natural mass at the tip, ke [N/mm])."""
+    omega_dt = math.sqrt(stiffness_to_si(ke) / natural_mass_kg) * config.timestep
+    if omega_dt > CONTACT_STEP_BOUND:
+        ok = CONTACT_STEP_BOUND / math.sqrt(stiffness_to_si(ke) / natural_mass_kg)
+        raise InputError("arm.timestep", f"{config.timestep:g} s is too large for ke = {ke:g} "
+                                         f"N/mm on the {config.robot}'s {natural_mass_kg:.3g}"
+                                         f" kg tip: sqrt(ke/m)*dt = {omega_dt:.3g} > "
+                                         f"{CONTACT_STEP_BOUND}; use <= {ok:.3g} s")
+
+
+def start_state(world: World, config: ArmConfig, x1: float, x2: float
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """Joint angles [rad] and velocities [rad/s] of the start: the tip sphere at penetration
+    ``x1`` [mm] with the tool along -n, moving along -n at ``x2`` [mm/s] (the other five
+    directions at rest); a ScenarioError naming ``arm.plate_position`` (unreachable plate) or
+    ``initial.x1`` (with the reachable range) otherwise. Both engines' arms start here."""
+    w = world
+    rot = tool_rotation(w, w.q_home)
+    q, err = _place(w, rot, x1)
+    if err > IK_TOL:
+        _, err0 = _place(w, rot, 0.0)
+        if err0 > IK_TOL:
+            raise ScenarioError("arm.plate_position",
+                                f"the {config.robot} cannot reach the plate point "
+                                f"{config.plate_point} mm with the tool along -n "
+                                f"(IK error {err0:.2e})")
+        lo = _farthest_start(w, rot, x1)
+        raise ScenarioError("initial.x1",
+                            f"the {config.robot} cannot start {-x1:g} mm from the plate: "
+                            f"reachable starts with the tool along -n are x1 in "
+                            f"[{lo:.4g}, {0.9 * config.tool_offset:g}) mm")
+    jac = pin.computeFrameJacobian(w.pin_model, w.pin_data, q, w.tip_frame,
+                                   pin.LOCAL_WORLD_ALIGNED)
+    twist = np.concatenate([-w.plate_normal * mm_to_m(x2), np.zeros(3)])
+    return q, np.linalg.pinv(jac) @ twist
+
+
 class ArmPlant:
     """MuJoCo arm under the OSC inner loop; normal-direction state in N, mm, s.
 
@@ -88,16 +144,7 @@ class ArmPlant:
                  x1: float = -1.0, x2: float = 0.0, inner_loop: str | None = None,
                  mu: float = 0.0, task: TaskConfig | None = None, wrist: bool = False,
                  tare: bool = False, surface_step: Any = None) -> None:
-        for name, val, lo in (("environment.ke", ke, 0.0), ("environment.be", be, -1.0),
-                              ("plant.mass", mass, 0.0)):
-            if not (math.isfinite(val) and val > lo) or (name.endswith("be") and val < 0.0):
-                raise InputError(name, f"must be finite and {'>= 0' if name.endswith('be') else '> 0'}"
-                                       f", got {val}")
-        if not (math.isfinite(x1) and math.isfinite(x2)):
-            raise InputError("initial.x1", f"initial state must be finite, got ({x1}, {x2})")
-        if x1 >= 0.9 * config.tip_radius:
-            raise InputError("initial.x1", f"initial penetration {x1} mm exceeds 0.9 * the tip "
-                                           f"radius ({config.tip_radius} mm)")
+        check_inputs(config, ke, be, mass, x1, x2)
         check_friction(mu, config)
         warn_untested()
         self.config = config = resolved_config(config)
@@ -108,42 +155,19 @@ class ArmPlant:
                                          wrist_force=self.wrist_force if wrist else None,
                                          metrics=self.metrics, task_summary=self.task_summary)
         self.world = w = build_world(config, mu, wrist)
-        set_plate_contact(w, ke, be, config.friction_damping)
+        set_surface_contact(w, ke, be, config.friction_damping)
         #: contact.SurfaceStep or None: the plate's solref changes at its time (see step)
         self.surface_step = surface_step
         m, d = w.mj_model, w.mj_data
-        rot = tool_rotation(w, w.q_home)
-        q, err = _place(w, rot, x1)
-        if err > IK_TOL:
-            _, err0 = _place(w, rot, 0.0)
-            if err0 > IK_TOL:
-                raise ScenarioError("arm.plate_position",
-                                    f"the {config.robot} cannot reach the plate point "
-                                    f"{config.plate_point} mm with the tool along -n "
-                                    f"(IK error {err0:.2e})")
-            lo = _farthest_start(w, rot, x1)
-            raise ScenarioError("initial.x1",
-                                f"the {config.robot} cannot start {-x1:g} mm from the plate: "
-                                f"reachable starts with the tool along -n are x1 in "
-                                f"[{lo:.4g}, {0.9 * config.tip_radius:g}) mm")
-        jac = pin.computeFrameJacobian(w.pin_model, w.pin_data, q, w.tip_frame,
-                                       pin.LOCAL_WORLD_ALIGNED)
-        twist = np.concatenate([-w.plate_normal * mm_to_m(x2), np.zeros(3)])
-        d.qpos[:] = q
-        d.qvel[:] = np.linalg.pinv(jac) @ twist
+        d.qpos[:], d.qvel[:] = start_state(w, config, x1, x2)
         mujoco.mj_step1(m, d)
         shaped_kg = mass_to_si(mass)
-        self.osc = OSC(w, config, shaped_kg)
+        self.osc = OSC(w, config, shaped_kg) if w.shape is None else \
+            ShapeOSC(w, config, shaped_kg)
         self.osc.prepare()
         self.osc.set_reference()
         self.natural_mass_kg = self.osc.natural_mass()
-        omega_dt = math.sqrt(stiffness_to_si(ke) / self.natural_mass_kg) * config.timestep
-        if omega_dt > CONTACT_STEP_BOUND:
-            ok = CONTACT_STEP_BOUND / math.sqrt(stiffness_to_si(ke) / self.natural_mass_kg)
-            raise InputError("arm.timestep", f"{config.timestep:g} s is too large for ke = {ke:g} "
-                                             f"N/mm on the {config.robot}'s {self.natural_mass_kg:.3g}"
-                                             f" kg tip: sqrt(ke/m)*dt = {omega_dt:.3g} > "
-                                             f"{CONTACT_STEP_BOUND}; use <= {ok:.3g} s")
+        check_timestep(config, ke, self.natural_mass_kg)
         self.held_mass_kg = self.osc.held_mass()
         self.mass = mass if config.inertia == "shaped" else mass_from_si(self.natural_mass_kg)
         self._u = 0.0
@@ -154,8 +178,10 @@ class ArmPlant:
         self.loop: InnerLoop = make_loop(w, self.osc, self._np_min, inner_loop)
         self.inner_loop = self.loop.name
         #: the tangential task (None without a [task] section) and its per-period log
+        wrap = w.shape.wrapper(self.osc.p_ref) if w.shape is not None and w.shape.curved \
+            else None
         self.motion = None if task is None else Motion(task, self.osc.p_ref, w.plate_rotation,
-                                                       config.hold_damping)
+                                                       config.hold_damping, wrap)
         self._log: array[float] | None = None  # 10 doubles per control period (80 B)
         if self.motion is not None:
             self._log = array("d")
@@ -332,7 +358,7 @@ class ArmPlant:
         (:func:`set_plate_contact`), then the contact rows of the current state are rebuilt
         (``mj_step1`` at the same state) and the inner loop resynced (both loops read MuJoCo's
         efc_aref and efc_R each physics step: nothing else caches the surface)."""
-        set_plate_contact(self.world, ke, be, self.config.friction_damping)
+        set_surface_contact(self.world, ke, be, self.config.friction_damping)
         self.ke, self.be, self.surface_step = ke, be, None
         mujoco.mj_step1(self.world.mj_model, self.world.mj_data)
         self.resync()
@@ -360,6 +386,19 @@ class ArmPlant:
             raise RunError(f"arm diverged at t={self.world.mj_data.time:.6f} s, physics step "
                            f"{steps}: x1={m_to_mm(x1)} mm, x2={m_to_mm(x2)} mm/s")
 
+    def _shape_metrics(self) -> dict[str, Any]:
+        """The flat tool's and curved surfaces' keys (none for the sphere on a plane)."""
+        shape = self.world.shape
+        if shape is None:
+            return {}
+        out: dict[str, Any] = {"tool": shape.tool, "surface": shape.kind,
+                               "contact_points": shape.n_contacts,
+                               "inner_loop_reason": getattr(self.loop, "reason", "")}
+        if shape.tool == "flat":
+            assert isinstance(self.osc, ShapeOSC)
+            out["max_face_tilt_deg"] = math.degrees(self.osc.tilt)
+        return out
+
     def metrics(self) -> dict[str, Any]:
         """Inner-loop quality: drifts, torque use, saturation, apparent masses, force check."""
         c = self.loop.counters()
@@ -376,4 +415,5 @@ class ArmPlant:
             "plant_mass": self.mass,
             "max_force_prediction_error_n": c.f_err,
             "inner_loop": self.inner_loop,
-        } | ({"mu": self.mu, "max_friction_prediction_error_n": c.ft_err} if self.mu > 0 else {})
+        } | self._shape_metrics() | ({"mu": self.mu, "max_friction_prediction_error_n": c.ft_err}
+                                     if self.mu > 0 else {})

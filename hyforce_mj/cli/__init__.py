@@ -27,7 +27,9 @@ from . import (
     basin,
     calibrate,
     compare,
+    contact_models,
     design,
+    engines,
     figures,
     laws,
     montecarlo,
@@ -44,8 +46,9 @@ from .args import Parser, glue_ranges
 
 EXIT_OK, EXIT_INPUT, EXIT_RUN = 0, 2, 3
 EXIT_PIPE = 141  #: stdout closed early (128 + SIGPIPE): quiet, see the module docstring
-VERBS: tuple[ModuleType, ...] = (design, run, compare, calibrate, solref, setup, sweep,
-                                 montecarlo, basin, slide, video, figures, plot, laws, robots)
+VERBS: tuple[ModuleType, ...] = (design, run, compare, engines, calibrate, solref, setup, sweep,
+                                 montecarlo, basin, slide, video, figures, plot, laws,
+                                 contact_models, robots)
 DESCRIPTION = "hybrid contact detection and force regulation testbed (units: N, mm, s)"
 
 

@@ -82,8 +82,9 @@ def cmd(a: argparse.Namespace) -> int:
     from ..scenario import load
     from ..studies.basin import basin
     from ..studies.basin_start import BasinParams
+    from .args import with_engine
 
-    sc = load(a.scenario)
+    sc = with_engine(load(a.scenario), a.engine, a.plant)
     params = BasinParams(x1=a.x1, x2=a.x2, laws=a.laws, plant=a.plant, duration=a.duration,
                          early_stop=not a.no_early_stop, block=a.block)
     res = basin(sc, params, a.out, a.workers, a.scheduler, enabled(a),

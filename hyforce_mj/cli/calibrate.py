@@ -6,7 +6,7 @@ import argparse
 from dataclasses import asdict
 from typing import Any
 
-from .args import json_options, limit_flags, limit_options, limits_of, number, verb
+from .args import engine_option, json_options, limit_flags, limit_options, limits_of, number, verb
 from .output import check_out, emit
 
 NAME = "calibrate"
@@ -14,9 +14,10 @@ SUMMARY = "press test: identify the plate's ke, be on the arm"
 EXAMPLE = ("hyforce calibrate --ke 10 --be 0.3 --robot ur5   (your arm: --urdf FILE "
            "--tool-frame LINK, or --scenario FILE)")
 LIMITS = ("--max-rows", "--max-steps")
-FLAGS = {"calibrate.robot": "--robot", "arm.timestep": "--timestep", "arm.robot": "--robot",
-         "arm.urdf": "--urdf", "arm.mjcf": "--mjcf", "arm.tool_frame": "--tool-frame",
-         "arm.joints": "--joints", "arm.package_dirs": "--package-dir"} | limit_flags(*LIMITS)
+FLAGS = {"calibrate.robot": "--robot", "arm.timestep": "--timestep", "arm.tool": "--tool",
+         "arm.tool_radius": "--tool-radius", "arm.robot": "--robot", "arm.urdf": "--urdf",
+         "arm.mjcf": "--mjcf", "arm.tool_frame": "--tool-frame", "arm.joints": "--joints",
+         "arm.package_dirs": "--package-dir"} | limit_flags(*LIMITS)
 
 
 def add_parser(sub: Any) -> argparse.ArgumentParser:
@@ -37,7 +38,13 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     p.add_argument("--scenario", default=None,
                    help="take the robot (and its [arm] table) from this scenario file")
     p.add_argument("--timestep", type=number("timestep", positive=True), default=None,
-                   help="MuJoCo timestep [s] (default: the [arm] default, 2.5e-4)")
+                   help="physics timestep [s] (default: the [arm] default, 2.5e-4)")
+    p.add_argument("--tool", default="sphere",
+                   help="sphere | flat: the flat tool (a disc, several contact points) is "
+                        "calibrated as a set (each point ke/k, be/k)")
+    p.add_argument("--tool-radius", type=number("tool_radius", positive=True), default=None,
+                   help="the flat tool's radius [mm] (default 10)")
+    engine_option(p)
     json_options(p, "result")
     limit_options(p, *LIMITS)
     p.set_defaults(func=cmd)
@@ -45,15 +52,32 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
 
 
 def cmd(a: argparse.Namespace) -> int:
-    from ..arm.calibration import calibrate
-
     check_out(a.out, force=a.force)
     config = arm_of(a)
     robot = config.robot if config is not None else (a.robot or "panda")
+    if a.tool != "sphere" or a.tool_radius is not None:
+        from dataclasses import replace
+
+        from ..scenario.arm import arm_config_from_dict
+
+        tool: dict[str, Any] = {"tool": a.tool}
+        if a.tool_radius is not None:
+            tool["tool_radius"] = a.tool_radius
+        config = arm_config_from_dict({"robot": robot, **tool}) if config is None \
+            else replace(config, **tool)
+    if a.engine == "drake":  # the same press test on the Drake arm (needs the extra)
+        from ..drake import require
+        from ..drake.calibration import calibrate
+
+        require("--engine")
+    else:
+        from ..arm.calibration import calibrate
     cal = calibrate(robot, a.ke, a.be, timestep=a.timestep, config=config,
                     limits=limits_of(a))
     if not emit(asdict(cal), a.out, a.json, NAME, a.force):
-        print(f"press test on the {cal.robot}, timestep {cal.timestep:g} s, {cal.n_samples} samples")
+        on = f"{cal.robot} in Drake" if a.engine == "drake" else cal.robot
+        print(f"press test on the {on}, timestep {cal.timestep:g} s, {cal.n_samples} samples"
+              + (f", {cal.contact_points} contact points" if cal.contact_points > 1 else ""))
         print(f"  ke: target {cal.ke_target:g} N/mm, identified {cal.ke_identified:.6g} "
               f"({100 * cal.ke_error:+.4f} %)")
         print(f"  be: target {cal.be_target:g} N*s/mm, identified {cal.be_identified:.6g} "

@@ -7,15 +7,24 @@
 
 In the bilateral model the force may become negative (the surface pulls the tool) while
 ``x1 >= 0``; the unilateral model clips it at zero, which is what a physics engine does.
+
+Hunt-Crossley contact (``HuntCrossley``, ``[environment] model = "hunt_crossley"``): the
+damping scales with the penetration, always unilateral::
+
+    fc = max(0, ke*x1*(1 + dissipation*x2))   if x1 > 0, else 0   (dissipation [s/mm])
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Literal
 
 ContactKind = Literal["bilateral", "unilateral"]
 CONTACT_KINDS: tuple[str, ...] = ("bilateral", "unilateral")
+#: ``[environment] model``: the contact laws a scenario may name ("hydroelastic": reserved for
+#: the Drake arm)
+CONTACT_MODELS: tuple[str, ...] = ("kelvin_voigt", "hunt_crossley", "hydroelastic")
 
 
 @dataclass(frozen=True, slots=True)
@@ -25,6 +34,50 @@ class KelvinVoigt:
     ke: float
     be: float
     kind: ContactKind = "bilateral"
+
+
+@dataclass(frozen=True, slots=True)
+class HuntCrossley:
+    """Hunt-Crossley surface (K. H. Hunt, F. R. E. Crossley, J. Appl. Mech. 42, 1975):
+    static stiffness ``ke`` [N/mm], ``dissipation`` [s/mm];
+    ``fc = max(0, ke*x1*(1 + dissipation*x2))`` for ``x1 > 0``, else 0 [N]."""
+
+    ke: float
+    dissipation: float
+
+    def force(self, x1: float, x2: float) -> float:
+        """The contact force [N] at penetration ``x1`` [mm], velocity ``x2`` [mm/s]."""
+        if not x1 > 0.0:
+            return 0.0
+        return max(0.0, self.ke * x1 * (1.0 + self.dissipation * x2))
+
+    def restitution(self, v_in: float) -> float:
+        """The coefficient of restitution ``e = -v_out/v_in`` of a free impact (no input) at
+        ``v_in`` [mm/s] > 0, from the first integral of ``m x'' = -ke x (1 + d x')``
+        (Marhefka & Orin, IEEE Trans. SMC-A 29(6), 1999): ``d v - ln(1 + d v)`` takes the
+        same value at entry and exit, the exit velocity lying in ``(-1/d, 0)``; independent
+        of the mass and of ``ke``; 1 for ``d = 0``. For small ``d v_in``,
+        ``e ~ 1 - (2/3) d v_in`` (Hunt & Crossley 1975)."""
+        d = self.dissipation
+        if d == 0.0 or v_in <= 0.0:
+            return 1.0
+        target = d * v_in - math.log1p(d * v_in)
+        lo, hi = -1.0 / d, 0.0  # g(v) = d v - ln(1 + d v) falls from +inf to 0 on (lo, hi)
+        for _ in range(200):
+            mid = 0.5 * (lo + hi)
+            if mid in (lo, hi):
+                break
+            if d * mid - math.log1p(d * mid) > target:
+                lo = mid
+            else:
+                hi = mid
+        return -0.5 * (lo + hi) / v_in
+
+    def linearized_be(self, x1: float) -> float:
+        """``d fc / d x2`` at penetration ``x1`` [mm] (in contact): the Kelvin-Voigt damping
+        [N*s/mm] the surface has there, ``ke*dissipation*x1`` (at the force loop's equilibrium
+        ``x1 = fd/ke``: ``dissipation*fd``)."""
+        return self.ke * self.dissipation * max(x1, 0.0)
 
 
 

@@ -8,7 +8,7 @@ import math
 from dataclasses import dataclass, fields, replace
 from typing import Any
 
-from ..core.contact import CONTACT_KINDS, SurfaceStep
+from ..core.contact import CONTACT_KINDS, CONTACT_MODELS, SurfaceStep
 from ..core.control import (
     LAWS,
 )
@@ -31,6 +31,13 @@ class EnvironmentConfig:
     be: float = 0.3
     mu: float = 0.0  #: plate friction (arm only)
     step: SurfaceStep | None = None  #: the surface changes at step.t (contact.SurfaceStep)
+    #: the contact law: "kelvin_voigt" (ke, be) | "hunt_crossley" (ke, dissipation) |
+    #: "hydroelastic" (the Drake arm only); see scenario.contact_model
+    model: str = "kelvin_voigt"
+    dissipation: float | None = None  #: s/mm, Hunt-Crossley's (fc = ke*x1*(1 + d*x2))
+    #: the hydroelastic plate (Drake arm only): modulus E [N/mm^2] and slab thickness h [mm]
+    hydroelastic_modulus: float | None = None
+    slab_thickness: float | None = None
 
     def after(self) -> EnvironmentConfig:
         """The surface after the step (itself without one)."""
@@ -88,6 +95,7 @@ SECTIONS: dict[str, type] = {
 _CHOICES = {
     ("plant", "kind"): ("reduced", "arm"),
     ("plant", "contact"): CONTACT_KINDS,
+    ("environment", "model"): CONTACT_MODELS,
     ("controller", "law"): (*LAWS, "affine"),
     ("controller", "design"): ("auto", "manual", "robust"),
     ("controller", "certificate"): CERTIFICATES,
@@ -101,13 +109,15 @@ _POSITIVE = {("plant", "mass"), ("environment", "ke"), ("environment", "be"),
              ("controller", "kp"), ("controller", "kd"), ("controller", "kf"),
              ("controller", "fd"), ("controller", "x1d"), ("controller", "p1"),
              ("controller", "p2"), ("controller", "design_ke"), ("controller", "design_be"),
+           ("environment", "hydroelastic_modulus"), ("environment", "slab_thickness"),
              ("run", "duration"), ("run", "output_dt"),
              ("run", "max_jumps")}
 
 
 _NONNEG = {("noise", "force_std"), ("noise", "position_std"), ("noise", "velocity_std"),
            ("noise", "sample_time"), ("noise", "seed"), ("run", "chatter_dwell"), ("controller", "gamma1"),
-           ("controller", "gamma2"), ("controller", "gamma"), ("environment", "mu")}
+           ("controller", "gamma2"), ("controller", "gamma"), ("environment", "mu"),
+           ("environment", "dissipation")}
 
 
 def _check_value(sec: str, key: str, value: Any, default: Any) -> Any:

@@ -22,14 +22,15 @@ radius          50           mm      circle radius; the circle turns counter-clo
 ==============  ===========  ======  ===================================================
 
 The path starts at the held tip position (the tip centre when the plant was built) and lies in
-the plate's tangent plane, so a tilted plate needs nothing else. The arc length ``s(t)`` of the
-path follows a quintic speed ramp ``s'(t) = v S(tau/T)``, ``S(x) = 10x^3 - 15x^4 + 6x^5``
-(``s''`` continuous and 0 at both ends of each ramp), a cruise at ``v``, and the mirrored ramp
-down, ending at ``s = length`` at ``t0 + ramp + length/v``. The OSC's two tangential directions
-then track ``p_ref(t)``: ``a_hold = a_ref - kh (p - p_ref) - dh (p' - v_ref)``; orientation
-stays held. With ``path = "none"`` the tip is held (the static press); the window of the
-metrics still starts per ``start``. Keys that a path does not use (e.g. ``radius`` of a line)
-are validated and ignored.
+the plate's tangent plane, so a tilted plate needs nothing else; on a sphere or cylinder
+(``arm.surface``) it is wrapped onto the surface, lengths kept (a line becomes a geodesic). The
+arc length ``s(t)`` of the path follows a quintic speed ramp ``s'(t) = v S(tau/T)``, ``S(x) =
+10x^3 - 15x^4 + 6x^5`` (``s''`` continuous and 0 at both ends of each ramp), a cruise at ``v``,
+and the mirrored ramp down, ending at ``s = length`` at ``t0 + ramp + length/v``. The OSC's two
+tangential directions then track ``p_ref(t)``: ``a_hold = a_ref - kh (p - p_ref) - dh (p' -
+v_ref)``; orientation stays held. With ``path = "none"`` the tip is held (the static press); the
+window of the metrics still starts per ``start``. Keys that a path does not use (e.g. ``radius``
+of a line) are validated and ignored.
 
 Why ``start = "switch"`` by default: the motion should start in force mode with the force loop
 settled, whatever the approach; a fixed time would start it before the switch for a slower
@@ -42,6 +43,7 @@ from __future__ import annotations
 
 import difflib
 import math
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, fields
 from typing import Any
 
@@ -166,12 +168,18 @@ class Motion:
 
     ``p_hold`` [m] is the held tip position (the path's start), ``rotation`` the plate frame
     (t1, t2, n), ``dh`` [1/s] the held directions' damping (the feed-forward is
-    ``a_ref + dh v_ref``).
+    ``a_ref + dh v_ref``). ``wrap`` (curved surfaces, ``arm.surfaces.Surface.wrapper``) maps
+    points of the tangent plane at p_hold, ``(n, 3)`` [m], onto the surface through p_hold,
+    preserving lengths along the path; the reference is then the wrapped path, its velocity
+    and acceleration the central differences of the wrapped positions over ``WRAP_STEP`` s.
     """
 
+    WRAP_STEP = 1e-4  #: s, the central-difference step of a wrapped path's v_ref, a_ref
+
     def __init__(self, cfg: TaskConfig, p_hold: np.ndarray, rotation: np.ndarray,
-                 dh: float) -> None:
+                 dh: float, wrap: Callable[[np.ndarray], np.ndarray] | None = None) -> None:
         self.cfg = cfg
+        self.wrap = wrap
         self.p_hold = np.array(p_hold, dtype=float)
         self.tangent = np.ascontiguousarray(rotation[:, :2])  #: (t1, t2) columns
         n = rotation[:, 2]
@@ -215,6 +223,14 @@ class Motion:
             out = np.zeros((t.size, 9))
             out[:, :3] = self.p_hold
             return out
+        if self.wrap is not None:
+            h = self.WRAP_STEP
+            pm, p0, pp = (self.wrap(self._planar(t + k * h)[:, :3]) for k in (-1.0, 0.0, 1.0))
+            return np.hstack([p0, (pp - pm) / (2 * h), (pp - 2 * p0 + pm) / (h * h)])
+        return self._planar(t)
+
+    def _planar(self, t: np.ndarray) -> np.ndarray:
+        """:meth:`reference` in the tangent plane at p_hold (active)."""
         assert self.t0 is not None
         s, sd, sdd = ramp_profile(t - self.t0, self.v, self.cfg.ramp, self.length)
         if self.cfg.path == "line":
