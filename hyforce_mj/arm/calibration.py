@@ -16,7 +16,7 @@ import numpy as np
 
 from hyforce_mj.arm.plant import ArmPlant
 from hyforce_mj.errors import InputError
-from hyforce_mj.scenario.arm import ROBOT_NAMES, ArmConfig
+from hyforce_mj.scenario.arm import REFUSED_ROBOTS, ROBOT_NAMES, ArmConfig
 from hyforce_mj.sim.budget import Estimate, Hint, Limits
 from hyforce_mj.units import mass_to_si, stiffness_to_si
 
@@ -75,14 +75,18 @@ def press_plan(robot: str, ke: float, be: float, timestep: float | None,
     """The press test's arm config (shaped, one physics step per control period), mean
     penetration x0 [mm], frequencies w1, w2 [rad/s] and physics steps (see :func:`calibrate`),
     refused above ``limits``; both engines' press tests use it."""
-    if robot not in ROBOT_NAMES:
+    if robot in REFUSED_ROBOTS and not (config is not None and config.user):
+        raise InputError("calibrate.robot", f"{robot}: {REFUSED_ROBOTS[robot]}")
+    if robot not in ROBOT_NAMES and not (config is not None and config.user):
         raise InputError("calibrate.robot",
-                         f"unknown robot {robot!r}; valid: {', '.join(ROBOT_NAMES)}")
+                         f"unknown robot {robot!r}; valid: {', '.join(ROBOT_NAMES)}, or your "
+                         "own (arm.urdf / arm.mjcf)")
     base = config if config is not None else ArmConfig(robot=robot)
     if timestep is None:
         timestep = base.timestep
-    cfg = replace(base, robot=robot, timestep=timestep, control_period=timestep,
-                  inertia="shaped")
+    cfg = replace(base, timestep=timestep, control_period=timestep, inertia="shaped") \
+        if base.user else replace(base, robot=robot, timestep=timestep,
+                                  control_period=timestep, inertia="shaped")
     x0 = force / ke
     w2 = min(max(2.0 * ke / be if be > 0 else 40 * math.pi, 2 * math.pi), 40 * math.pi)
     w1 = w2 / 3.7

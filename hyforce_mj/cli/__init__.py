@@ -34,6 +34,7 @@ from . import (
     laws,
     montecarlo,
     plot,
+    robots,
     run,
     setup,
     slide,
@@ -47,7 +48,7 @@ EXIT_OK, EXIT_INPUT, EXIT_RUN = 0, 2, 3
 EXIT_PIPE = 141  #: stdout closed early (128 + SIGPIPE): quiet, see the module docstring
 VERBS: tuple[ModuleType, ...] = (design, run, compare, engines, calibrate, solref, setup, sweep,
                                  montecarlo, basin, slide, video, figures, plot, laws,
-                                 contact_models)
+                                 contact_models, robots)
 DESCRIPTION = "hybrid contact detection and force regulation testbed (units: N, mm, s)"
 
 

@@ -51,7 +51,8 @@ from pydrake.multibody.plant import (
 )
 from pydrake.systems.framework import DiagramBuilder
 
-from hyforce_mj.arm.model import PLATE_HALF_SIZE, ROBOTS, TIP, plate_rotation, processed_urdf
+from hyforce_mj.arm.model import PLATE_HALF_SIZE, TIP, plate_rotation, resolved_config, robot_model
+from hyforce_mj.errors import ScenarioError
 from hyforce_mj.scenario.arm import ArmConfig
 from hyforce_mj.units import damping_to_si, mm_to_m, stiffness_to_si
 
@@ -172,8 +173,13 @@ def build_drake_world(config: ArmConfig, law: SurfaceLaw) -> DrakeWorld:
     Kelvin-Voigt ke [N/mm], be [N*s/mm] (SAP, point contact), Hunt-Crossley (``kSimilar``, point
     contact), hydroelastic (``kSimilar``, a compliant half-space plate under a rigid tip
     sphere); and the Pinocchio model; the joint order is checked to be the same in both."""
-    spec = ROBOTS[config.robot]
-    urdf = processed_urdf(config.robot)
+    rm = robot_model(config)  # every URDF robot of hyforce_mj.arm.source, the same text
+    if rm.kind != "urdf":
+        raise ScenarioError("arm.engine", "the Drake arm loads URDF robots; an MJCF robot "
+                                          "(arm.mjcf) runs on engine = 'mujoco'")
+    config = resolved_config(config)
+    spec = rm
+    urdf = rm.text
     text = drake_urdf(urdf)
     builder = DiagramBuilder()
     plant, _ = AddMultibodyPlantSceneGraph(builder, config.timestep)
@@ -235,6 +241,7 @@ def _build(config: ArmConfig, law: SurfaceLaw, builder: Any, plant: Any, spec: A
         robot=config.robot, urdf=urdf, diagram=diagram, plant=plant, context=context,
         plant_context=plant_context, pin_model=pm, pin_data=pm.createData(),
         tip_frame=pm.getFrameId(TIP), q_lower=pm.lowerPositionLimit.copy(),
-        q_upper=pm.upperPositionLimit.copy(), tau_limit=pm.effortLimit.copy(),
+        q_upper=pm.upperPositionLimit.copy(),
+        tau_limit=np.where(pm.effortLimit > 0.0, pm.effortLimit, np.inf),  # 0/none: no limit
         q_home=np.array(spec.home), plate_point=p, plate_rotation=rot, tip_radius=r,
         timestep=config.timestep, mj_data=JointState(np.zeros(pm.nq), np.zeros(pm.nv)))

@@ -43,7 +43,7 @@ from typing import Any, cast
 import mujoco
 import numpy as np
 
-from hyforce_mj.arm.model import World
+from hyforce_mj.arm.model import World, resolved_config
 from hyforce_mj.arm.osc import OSC
 from hyforce_mj.arm.plant import check_inputs, check_timestep, start_state
 from hyforce_mj.errors import InputError, RunError, ScenarioError
@@ -162,7 +162,7 @@ class DrakeArmPlant:
             if given:
                 raise ScenarioError(key, f"{'friction' if key.endswith('mu') else key} {_ONLY}")
         warn_untested()
-        self.config = config
+        self.config = config = resolved_config(config)
         self.ke, self.be, self.mu = ke, be, 0.0
         #: the plate's law (default Kelvin-Voigt ke, be; see hyforce_mj.drake.contact)
         self.law = law = law if law is not None else SurfaceLaw("kelvin_voigt", ke, be)

@@ -108,8 +108,9 @@ def arm_render_model(config: Any) -> mujoco.MjModel:
     """The arm scene of ``arm.model.mj_spec`` (the tool and surface MuJoCo has: sphere or flat
     tool; plate box, sphere or cylinder, all named ``plate``) plus floor, skybox and a pedestal
     under the surface (visual only, no joints: qpos is the plant's)."""
-    from ..arm.model import PLATE_HALF_SIZE, mj_spec
+    from ..arm.model import PLATE_HALF_SIZE, mj_spec, resolved_config
 
+    config = resolved_config(config)
     spec = mj_spec(config)
     spec.add_texture(name="sky", type=mujoco.mjtTexture.mjTEXTURE_SKYBOX,
                      builtin=mujoco.mjtBuiltin.mjBUILTIN_GRADIENT, **_SKY)
