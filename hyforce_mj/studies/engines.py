@@ -166,22 +166,22 @@ def engines(scenario: Scenario | str | Path, which: Sequence[str] | None = None,
 
         try:
             refuse_unsupported(sc.environment, "mujoco")
-        except ScenarioError as e:
+        except ScenarioError as err:
             if which is not None:
-                raise InputError("engines.engines", f"mujoco cannot run this scenario: {e.message}") \
-                    from None
+                raise InputError("engines.engines",
+                                 f"mujoco cannot run this scenario: {err.message}") from None
             names.remove("mujoco")
-            missing["mujoco"] = str(e.message)
+            missing["mujoco"] = str(err.message)
     T = sc.run.duration
     results: dict[str, RunResult] = {}
     walls: dict[str, float] = {}
     arms = [e for e in names if e in ARM_ENGINES]
     period: float | None = None
-    for i, e in enumerate(arms):
-        esc = sc.with_values(arm={"engine": e}) if e != "mujoco" else sc
-        results[e], walls[e] = _timed(lambda esc=esc: run(  # type: ignore[misc]
+    for i, eng in enumerate(arms):
+        esc = sc.with_values(arm={"engine": eng}) if eng != "mujoco" else sc
+        results[eng], walls[eng] = _timed(lambda esc=esc: run(  # type: ignore[misc]
             esc, plant="arm", loop=LoopOptions(limits=limits)))
-        period = results[e].sample_time
+        period = results[eng].sample_time
         if progress is not None:
             progress((i + 1) / (len(names) + 0.2))
     if "reduced" in names:
