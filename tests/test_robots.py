@@ -391,3 +391,20 @@ def test_robots_verb_json() -> None:
     assert runs["ur5"]["tool_frame"] == "tool0"
     refused = {x["name"]: x["reason"] for x in obj["refused"]}
     assert refused["so100"].startswith("floating base")
+
+
+def test_a_loader_neither_list_knows_is_derived(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A newer example-robot-data's loader (here: xarm7's loader under a new name) is accepted
+    by the scenario and derived when the arm is built, as the listed ones are."""
+    from example_robot_data import robots_loader
+
+    from hyforce_mj.arm.source import erd_model
+
+    monkeypatch.setitem(robots_loader.ROBOTS, "newarm7", robots_loader.ROBOTS["xarm7"])
+    cfg = arm_config_from_dict({"robot": "newarm7"})
+    assert cfg.robot == "newarm7"
+    new, ref = erd_model("newarm7"), erd_model("xarm7")
+    assert new.joints == ref.joints and new.tool_frame == ref.tool_frame
+    assert new.plate_point_mm == ref.plate_point_mm
+    with pytest.raises(ScenarioError, match="unknown robot 'kuka'"):
+        arm_config_from_dict({"robot": "kuka"})

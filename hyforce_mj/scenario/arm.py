@@ -8,7 +8,9 @@ Units (the paper's, as everywhere user-facing): lengths mm, time s, gains 1/s^2 
 key                         default            unit       meaning
 ==========================  =================  =========  ==========================================
 robot                       "panda"            -          an arm of example-robot-data by its loader
-                                                          name (ROBOT_NAMES; ``hyforce robots``)
+                                                          name (ROBOT_NAMES; ``hyforce robots``;
+                                                          another loader of the installed package
+                                                          is derived when the arm is built)
 urdf                        (alternative)      -          your robot's URDF (relative: to the
                                                           scenario file); excludes robot and mjcf
 mjcf                        (alternative)      -          your robot's MJCF (MuJoCo XML), same rules
@@ -240,13 +242,26 @@ def _vec3(prefix: str, name: str, value: Any) -> tuple[float, float, float]:
     return tuple(_finite(prefix, f"{name}[{i}]", v) for i, v in enumerate(value))  # type: ignore[return-value]
 
 
+def _other_loader(name: str) -> bool:
+    """Whether ``name`` is a loader of the installed example-robot-data that neither list
+    knows (a newer release's): it is derived when the arm is built, and refused there with
+    the derivation's reason (``arm.source.erd_model``)."""
+    import importlib.util
+
+    if importlib.util.find_spec("example_robot_data") is None:
+        return False
+    from example_robot_data import robots_loader
+
+    return name in robots_loader.ROBOTS
+
+
 def _validate_robot(c: ArmConfig, prefix: str) -> None:
     if c.urdf is not None and c.mjcf is not None:
         raise ScenarioError(f"{prefix}.mjcf", "give either urdf or mjcf, not both")
     if not c.user:
         if c.robot in REFUSED_ROBOTS:
             raise ScenarioError(f"{prefix}.robot", f"{c.robot}: {REFUSED_ROBOTS[c.robot]}")
-        if c.robot not in ROBOT_NAMES:
+        if c.robot not in ROBOT_NAMES and not _other_loader(c.robot):
             raise ScenarioError(f"{prefix}.robot",
                                 f"unknown robot {c.robot!r}; valid: {', '.join(ROBOT_NAMES)}, "
                                 "or your own (arm.urdf / arm.mjcf)")
