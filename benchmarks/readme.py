@@ -16,6 +16,7 @@ text around the markers is left as it is). Parts (``--only``; default: all, in t
     mc_arm         noise Monte Carlo on the arm (sigma 0.5, 2 N; 4 runs)
     calibration    press-test identification, Panda and UR5, ke 1 ... 500 N/mm
     compare        arm against the reduced model, the shipped arm-comparable scenarios
+    robots         one row per robot that runs (hyforce robots --table) and the refused loaders
     engines        the reduced model, the MuJoCo arm and the Drake arm side by side
                    (hyforce engines arm_nominal arm_tilted arm_ke200 discontinuous_bounce arm_noisy)
     scenarios      the shipped scenarios' headline numbers (every scenarios/*.toml)
@@ -252,6 +253,19 @@ def part_compare(ctx: Context) -> str:
           "|---" * 9 + "|"]
     for name, dur in _bar(COMPARE, "compare", ctx.progress):
         md.append(compare_row(name, dur))
+    return "\n".join(md) + "\n"
+
+
+def part_robots(ctx: Context) -> str:
+    """``hyforce robots --table``: every example-robot-data arm that runs, measured on the
+    nominal scenario; then the loaders refused, with their one-line reason."""
+    from hyforce_mj.studies.robots import robot_row, robots, table
+
+    infos = robots()
+    runs = [i for i in infos if i.runs]
+    rows = [robot_row(i.name) for i in _bar(runs, "robots", ctx.progress)]
+    md = [table(rows), "", "| refused loader | why |", "|---|---|"]
+    md += [f"| {i.name} | {i.reason} |" for i in infos if not i.runs]
     return "\n".join(md) + "\n"
 
 
@@ -539,7 +553,8 @@ def part_robust(ctx: Context) -> str:
 
 PARTS: dict[str, Callable[[Context], str]] = {
     "table1": part_table1, "table1_arm": part_table1_arm, "mc": part_mc, "mc_arm": part_mc_arm,
-    "calibration": part_calibration, "compare": part_compare, "engines": part_engines,
+    "calibration": part_calibration, "compare": part_compare, "robots": part_robots,
+    "engines": part_engines,
     "scenarios": part_scenarios,
     "figures": part_figures, "video_frame": part_video_frame, "bench": part_bench,
     "laws": part_laws, "laws_noise": part_laws_noise, "laws_arm": part_laws_arm,

@@ -131,8 +131,8 @@ def table(rows: list[RobotRow]) -> str:
     head = ("| robot | joints | natural mass [kg] | ke err @10 | ke err @500 | max_dx_rel | "
             "force_err_rel | peak tau/limit | real-time factor |\n"
             "|---|---:|---:|---:|---:|---:|---:|---:|---:|")
-    body = [f"| {r.robot} | {r.joints} | {r.natural_mass_kg:.3f} | {100 * r.ke_error_10:+.3f} % | "
-            f"{100 * r.ke_error_500:+.3f} % | {r.max_dx_rel:.2e} | {r.force_err_rel:.2e} | "
+    body = [f"| {r.robot} | {r.joints} | {r.natural_mass_kg:.3f} | {r.ke_error_10:+.1e} | "
+            f"{r.ke_error_500:+.1e} | {r.max_dx_rel:.2e} | {r.force_err_rel:.2e} | "
             f"{r.peak_torque_ratio:.3f} | {r.real_time_factor:.1f} |" for r in rows]
     return "\n".join([head, *body])
 
