@@ -103,6 +103,18 @@ def check_timestep(config: ArmConfig, ke: float, natural_mass_kg: float) -> None
                                          f"{CONTACT_STEP_BOUND}; use <= {ok:.3g} s")
 
 
+def physics_steps(timestep: float, u: float, dt: float, t: float) -> int:
+    """The physics steps of one hold of ``u`` [N] for ``dt`` [s] (InputError if ``dt`` is not
+    a positive multiple of ``timestep``; RunError at time ``t`` [s] for a non-finite u);
+    both engines' ``step``."""
+    n = round(dt / timestep)
+    if n < 1 or abs(n * timestep - dt) > 1e-9 * dt:
+        raise InputError("dt", f"must be a positive multiple of timestep={timestep} s, got {dt}")
+    if not math.isfinite(u):
+        raise RunError(f"non-finite command u={u} at t={t:.6f} s")
+    return n
+
+
 def start_state(world: World, config: ArmConfig, x1: float, x2: float
                 ) -> tuple[np.ndarray, np.ndarray]:
     """Joint angles [rad] and velocities [rad/s] of the start: the tip sphere at penetration
@@ -334,11 +346,7 @@ class ArmPlant:
     def step(self, u: float, dt: float) -> None:
         """Hold ``u`` [N] for ``dt`` [s] (a multiple of the timestep); OSC every physics step."""
         ts = self.config.timestep
-        n = round(dt / ts)
-        if n < 1 or abs(n * ts - dt) > 1e-9 * dt:
-            raise InputError("dt", f"must be a positive multiple of timestep={ts} s, got {dt}")
-        if not math.isfinite(u):
-            raise RunError(f"non-finite command u={u} at t={self.world.mj_data.time:.6f} s")
+        n = physics_steps(ts, u, dt, float(self.world.mj_data.time))
         self._u = u = float(u)
         st = self.surface_step
         if st is not None:

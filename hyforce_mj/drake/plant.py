@@ -45,8 +45,8 @@ import numpy as np
 
 from hyforce_mj.arm.model import World, resolved_config
 from hyforce_mj.arm.osc import OSC
-from hyforce_mj.arm.plant import check_inputs, check_timestep, start_state
-from hyforce_mj.errors import InputError, RunError, ScenarioError
+from hyforce_mj.arm.plant import check_inputs, check_timestep, physics_steps, start_state
+from hyforce_mj.errors import RunError, ScenarioError
 from hyforce_mj.scenario.arm import ArmConfig
 from hyforce_mj.sim.plant import Capabilities, PlantState
 from hyforce_mj.units import damping_to_si, m_to_mm, mass_from_si, mass_to_si, stiffness_to_si
@@ -211,12 +211,7 @@ class DrakeArmPlant:
 
     def step(self, u: float, dt: float) -> None:
         """Hold ``u`` [N] for ``dt`` [s] (a multiple of the timestep); OSC every physics step."""
-        ts = self.config.timestep
-        n = round(dt / ts)
-        if n < 1 or abs(n * ts - dt) > 1e-9 * dt:
-            raise InputError("dt", f"must be a positive multiple of timestep={ts} s, got {dt}")
-        if not math.isfinite(u):
-            raise RunError(f"non-finite command u={u} at t={self._time:.6f} s")
+        n = physics_steps(self.config.timestep, u, dt, self._time)
         self._u = u = float(u)
         self._stepped = True
         if self._advance(u, n):
