@@ -408,3 +408,47 @@ def test_a_loader_neither_list_knows_is_derived(monkeypatch: pytest.MonkeyPatch)
     assert new.plate_point_mm == ref.plate_point_mm
     with pytest.raises(ScenarioError, match="unknown robot 'kuka'"):
         arm_config_from_dict({"robot": "kuka"})
+
+
+@pytest.mark.slow
+def test_a_user_urdf_runs_every_verb(tmp_path: Path, urdf: Path) -> None:
+    """The user's URDF (a scenario naming it, relative to the file) through every verb that
+    runs an arm: each exits 0 and writes what it says, the runs on the user robot."""
+    import json as _json
+
+    from hyforce_mj.cli import main
+
+    (tmp_path / "a.urdf").write_text(urdf.read_text())
+    text = (ROOT / "scenarios" / "arm_nominal.toml").read_text()
+    text = text.replace('robot = "panda"', 'urdf = "a.urdf"\ntool_frame = "tool"')
+    text = text.replace("plate_position = [450.0, 0.0, 300.0]", "")
+    text = text.replace("duration = 5.0", "duration = 1.2")
+    s = tmp_path / "mine.toml"
+    s.write_text(text)
+    out = tmp_path / "out"
+    q = ["--quiet"]
+    assert main(["run", str(s), "--out", str(out / "run")]) == 0
+    summary = _json.loads((out / "run" / "summary.json").read_text())
+    assert summary["switches"] == 1 and summary["bounces"] == 0
+    assert main(["compare", str(s), "--out", str(out / "compare.json")]) == 0
+    cmp_ = _json.loads((out / "compare.json").read_text())
+    assert cmp_["max_dx_rel"] < AGREE
+    assert main(["engines", str(s), "--engines", "reduced,mujoco", "--out",
+                 str(out / "engines")]) == 0
+    assert main(["calibrate", "--ke", "10", "--be", "0.3", "--urdf", str(s.parent / "a.urdf"),
+                 "--tool-frame", "tool", "--out", str(out / "cal.json")]) == 0
+    assert abs(_json.loads((out / "cal.json").read_text())["ke_error"]) < 1e-3
+    assert main(["sweep", str(s), "--ke", "10", "--laws", "hybrid", "--plant", "arm",
+                 "--workers", "1", "--out", str(out / "sweep"), *q]) == 0
+    assert main(["montecarlo", str(s), "--sigma", "0.5", "--runs", "1", "--laws", "hybrid",
+                 "--plant", "arm", "--workers", "1", "--out", str(out / "mc"), *q]) == 0
+    assert main(["basin", str(s), "--x1", "-2:-1:2", "--x2", "0:5:1", "--laws", "hybrid",
+                 "--plant", "arm", "--workers", "1", "--out", str(out / "basin"), *q]) == 0
+    assert main(["laws", str(s), "--laws", "hybrid,threshold", "--plant", "arm", "--out",
+                 str(out / "laws")]) == 0
+    assert main(["video", str(s), "--duration", "0.2", "--width", "160", "--height", "120",
+                 "--out", str(out / "film.mp4"), *q]) == 0
+    assert (out / "film.mp4").stat().st_size > 0
+    for folder, name in (("sweep", "table.csv"), ("mc", "montecarlo.csv"), ("basin", "basin.csv"),
+                         ("laws", "laws.csv")):
+        assert any(p.name == name for p in (out / folder).iterdir()), (folder, name)
