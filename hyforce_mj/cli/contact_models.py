@@ -6,7 +6,7 @@ import argparse
 import sys
 from typing import Any
 
-from .args import force_option, names, numbers, verb
+from .args import force_option, names, number, numbers, verb
 from .output import check_out
 
 NAME = "contact-models"
@@ -15,7 +15,8 @@ SUMMARY = ("a Kelvin-Voigt design on Hunt-Crossley surfaces of the same ke acros
 EXAMPLE = ("hyforce contact-models paper_nominal robust_box --dissipation 0,0.01,0.06,0.5 "
            "--out results/contact_models")
 FLAGS = {"contact_models.out": "--out", "contact_models.dissipation": "--dissipation",
-         "contact_models.starts": "--starts"}
+         "contact_models.starts": "--starts", "contact_models.hydroelastic": "--hydroelastic",
+         "contact_models.hydro_duration": "--hydro-duration"}
 STARTS = ("scenario", "v*", "3v*")  # (studies.contact_models.STARTS; the parser stays light)
 
 
@@ -29,6 +30,12 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     p.add_argument("--starts", type=names("starts", STARTS), default=STARTS,
                    help="comma list of starts: scenario (its [initial]), v* and 3v* (impact at "
                         "the design's v*, at 3 v*); default all three")
+    p.add_argument("--hydroelastic", type=numbers("hydroelastic"), default=(),
+                   help="also hydroelastic plates of the same static stiffness on the Drake arm "
+                        "(needs the [drake] extra; ~80 s a run): a comma list of their "
+                        "dissipations [s/mm], e.g. 0,0.06,0.5")
+    p.add_argument("--hydro-duration", type=number("hydro-duration", positive=True),
+                   default=2.0, help="simulated time of each hydroelastic run [s]")
     p.add_argument("--map", action="store_true",
                    help="also a no-bounce map per contact model for each design (12 x 12 "
                         "starts, x1_0 in [-5, 0] mm, x2_0 in [0, 20] mm/s; Kelvin-Voigt and "
@@ -48,8 +55,13 @@ def cmd(a: argparse.Namespace) -> int:
     from ..studies.contact_models import FILES, MAP_FILE, ContactModelsParams, study, write
 
     check_out(a.out, folder=True, force=a.force, names=FILES + (MAP_FILE,))  # before any work
-    params = (ContactModelsParams(starts=a.starts) if a.dissipation is None
-              else ContactModelsParams(a.dissipation, a.starts))
+    if a.hydroelastic:
+        from ..drake import require
+
+        require("--hydroelastic")
+    params = (ContactModelsParams(starts=a.starts, hydroelastic=a.hydroelastic,
+                                  hydro_duration=a.hydro_duration) if a.dissipation is None
+              else ContactModelsParams(a.dissipation, a.starts, a.hydroelastic, a.hydro_duration))
     scenarios = [load(s) for s in a.scenario]
     res = study(scenarios, params)
     maps = [no_bounce_map(sc) for sc in scenarios] if a.map else []

@@ -52,6 +52,8 @@ from ..loop.run import RunResult, run
 from ..reduced.flows import Flow
 from ..scenario import Scenario, as_scenario
 from ..sim.trajectory import BOUNCE_DEFINITION, COLUMNS
+from .contact_hydro import hydro_row
+from .contact_hydro import markdown as hydro_markdown
 from .contact_map import hunt_crossley_variant, map_figure
 from .laws import BAND, metrics
 
@@ -72,10 +74,14 @@ COLUMNS_OUT = ("design", "start", "model", "dissipation", "restitution", "be_lin
 
 @dataclass(frozen=True)
 class ContactModelsParams:
-    """The dissipations [s/mm] (each finite, >= 0) and the starts (``STARTS``)."""
+    """The dissipations [s/mm] (each finite, >= 0) and the starts (``STARTS``);
+    ``hydroelastic``: the dissipations [s/mm] of hydroelastic plates on the Drake arm
+    (:mod:`.contact_hydro`; none by default: ~80 s a run), each ``hydro_duration`` [s]."""
 
     dissipation: tuple[float, ...] = DISSIPATION
     starts: tuple[str, ...] = STARTS
+    hydroelastic: tuple[float, ...] = ()
+    hydro_duration: float = 2.0
 
     def __post_init__(self) -> None:
         ds = tuple(self.dissipation)
@@ -91,6 +97,16 @@ class ContactModelsParams:
             raise InputError("contact_models.starts", f"must be among {', '.join(STARTS)}, "
                                                       f"got {', '.join(bad) or 'none'}")
         object.__setattr__(self, "dissipation", tuple(sorted({float(d) for d in ds})))
+        for d in self.hydroelastic:
+            if isinstance(d, bool) or not isinstance(d, int | float) or not math.isfinite(d) \
+                    or d < 0:
+                raise InputError("contact_models.hydroelastic",
+                                 f"each value must be a finite number >= 0 [s/mm], got {d!r}")
+        object.__setattr__(self, "hydroelastic",
+                           tuple(sorted({float(d) for d in self.hydroelastic})))
+        if not (math.isfinite(self.hydro_duration) and self.hydro_duration > 0):
+            raise InputError("contact_models.hydro_duration",
+                             f"must be > 0 [s], got {self.hydro_duration!r}")
         object.__setattr__(self, "starts", tuple(self.starts))
 
 
@@ -238,15 +254,20 @@ class ContactModelsResult:
     traces: dict[tuple[str, float], tuple[np.ndarray, np.ndarray]] = field(
         repr=False, default_factory=dict)
     fd: dict[str, float] = field(default_factory=dict)
+    #: the hydroelastic rows on the Drake arm (contact_hydro.COLUMNS_HYDRO; [] without)
+    hydro: list[dict[str, Any]] = field(default_factory=list)
 
     def to_dict(self) -> dict[str, Any]:
         """contact_models.json: parameters, definitions, rows, the bounce boundaries and each
         row's Lemma 5.1 numbers."""
         return {"designs": list(self.designs), "fd": self.fd,
                 "params": {"dissipation": list(self.params.dissipation),
-                           "starts": list(self.params.starts)},
+                           "starts": list(self.params.starts),
+                           "hydroelastic": list(self.params.hydroelastic),
+                           "hydro_duration": self.params.hydro_duration},
                 "band": BAND, "bounce_definition": BOUNCE_DEFINITION, "definitions": __doc__,
-                "rows": list(self.table), "bounce": self.bounce, "lemma": self.lemma}
+                "rows": list(self.table), "bounce": self.bounce, "lemma": self.lemma,
+                "hydroelastic": self.hydro}
 
 
 def study(scenarios: Sequence[Scenario | str | Path], params: ContactModelsParams | None = None
@@ -260,6 +281,7 @@ def study(scenarios: Sequence[Scenario | str | Path], params: ContactModelsParam
     lemma: list[dict[str, Any]] = []
     bounce: list[dict[str, Any]] = []
     traces: dict[tuple[str, float], tuple[np.ndarray, np.ndarray]] = {}
+    hydro: list[dict[str, Any]] = []
     names: list[str] = []
     fds: dict[str, float] = {}
     for item in scenarios:
@@ -284,9 +306,11 @@ def study(scenarios: Sequence[Scenario | str | Path], params: ContactModelsParam
                     traces[(name, d)] = (res.t.copy(), res.fc.copy())
             rows += block
             bounce.append(_first_bounce(sc, name, start, block))
+            hydro += [hydro_row(sc, _start(sc, start, _v_star(sc)), name, start, d,
+                                p.hydro_duration, lemma_conditions) for d in p.hydroelastic]
     table = Table.from_records(COLUMNS_OUT, rows)
-    return ContactModelsResult(p, tuple(names), table, bounce, _markdown(rows, bounce, fds),
-                               lemma, traces, fds)
+    md = _markdown(rows, bounce, fds) + hydro_markdown(hydro, _f)
+    return ContactModelsResult(p, tuple(names), table, bounce, md, lemma, traces, fds, hydro)
 
 
 def _f(v: Any, fmt: str) -> str:
