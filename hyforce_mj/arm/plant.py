@@ -131,7 +131,11 @@ class ArmPlant:
         #: sensor (with one), the inner loop's metrics, the task's summary block
         self.capabilities = Capabilities(observe_mode=self.observe_mode,
                                          wrist_force=self.wrist_force if wrist else None,
-                                         metrics=self.metrics, task_summary=self.task_summary)
+                                         metrics=self.metrics, task_summary=self.task_summary,
+                                         blocks=self.blocks)
+        #: which run loop drove the plant ("native": arm/blocks.py, "python":
+        #: loop/sampled.py) and why (set by :meth:`blocks` when a run starts)
+        self.closed_loop, self.closed_loop_reason = "python", "not run by the sampled loop"
         self.world = w = build_world(config, mu, wrist)
         set_plate_contact(w, ke, be, config.friction_damping)
         #: contact.SurfaceStep or None: the plate's solref changes at its time (see step)
@@ -337,7 +341,7 @@ class ArmPlant:
         if n < 1 or abs(n * ts - dt) > 1e-9 * dt:
             raise InputError("dt", f"must be a positive multiple of timestep={ts} s, got {dt}")
         if not math.isfinite(u):
-            raise RunError(f"non-finite command u={u} at t={self.world.mj_data.time:.6f} s")
+            raise RunError(self.bad_command(u))
         self._u = u = float(u)
         st = self.surface_step
         if st is not None:
@@ -380,10 +384,32 @@ class ArmPlant:
             if record:
                 self._record(mo.p_hold)
         if diverged:
-            x1, x2, _ = self.loop.normal_state(u)
-            steps = self.loop.counters().steps
-            raise RunError(f"arm diverged at t={self.world.mj_data.time:.6f} s, physics step "
-                           f"{steps}: x1={m_to_mm(x1)} mm, x2={m_to_mm(x2)} mm/s")
+            raise RunError(self.diverged_message(u))
+
+    def bad_command(self, u: float) -> str:
+        """The RunError message of a non-finite command ``u`` [N] (before a step)."""
+        return f"non-finite command u={u} at t={self.world.mj_data.time:.6f} s"
+
+    def diverged_message(self, u: float) -> str:
+        """The RunError message of a step that diverged under ``u`` [N] (at its state)."""
+        x1, x2, _ = self.loop.normal_state(u)
+        steps = self.loop.counters().steps
+        return (f"arm diverged at t={self.world.mj_data.time:.6f} s, physics step "
+                f"{steps}: x1={m_to_mm(x1)} mm, x2={m_to_mm(x2)} mm/s")
+
+    def blocks(self, controller: Any, sensor: Any, period: float, refused: str | None
+               ) -> Any:
+        """The compiled closed loop for a run (:class:`hyforce_mj.arm.blocks.BlockRunner`)
+        or None for the Python loop: ``refused`` is the run loop's own reason (an observer,
+        a stop condition, the option), else :func:`hyforce_mj.arm.blocks.refusal` decides.
+        The choice and its reason are the metrics' ``closed_loop``, ``closed_loop_reason``."""
+        from hyforce_mj.arm.blocks import BlockRunner, refusal
+
+        why = refused if refused is not None else refusal(self, controller, sensor, period)
+        self.closed_loop = "python" if why is not None else "native"
+        self.closed_loop_reason = why if why is not None else (
+            "an affine controller, the built-in sensor and the compiled inner loop")
+        return None if why is not None else BlockRunner(self, controller, sensor, period)
 
     def metrics(self) -> dict[str, Any]:
         """Inner-loop quality: drifts, torque use, saturation, apparent masses, force check."""
@@ -401,4 +427,6 @@ class ArmPlant:
             "plant_mass": self.mass,
             "max_force_prediction_error_n": c.f_err,
             "inner_loop": self.inner_loop,
+            "closed_loop": self.closed_loop,
+            "closed_loop_reason": self.closed_loop_reason,
         } | ({"mu": self.mu, "max_friction_prediction_error_n": c.ft_err} if self.mu > 0 else {})

@@ -136,6 +136,10 @@ class LoopOptions:
     stop: Stop | None = None
     limits: Limits | None = None
     announce: Callable[[Estimate], None] | None = None
+    #: the arm's run loop: "auto" (compiled where it can run the run, :mod:`hyforce_mj.arm.
+    #: blocks`), "python" (loop/sampled.py, today's path) or "native" (compiled or an
+    #: InputError); None: ``HYFORCE_CLOSED_LOOP``, else "auto"
+    closed_loop: str | None = None
 
 
 #: run()'s keywords from before LoopOptions, still taken (scripts written for 0.1 keep
@@ -197,7 +201,7 @@ def run(scenario: Scenario | str | Path, plant: str | None = None,
     assert r.sensor is not None
     sol = run_sampled(r.plant, ctrl, r.sensor, sc.initial.q, sc.run.duration, r.period,
                       sc.run.max_jumps, limit, opts.progress, opts.observer,
-                      sc.run.chatter_dwell, opts.stop)
+                      sc.run.chatter_dwell, opts.stop, opts.closed_loop)
     caps = r.plant.capabilities
     arm = ArmMetrics.from_plant(caps.metrics()) if caps.metrics is not None else None
     sliding = caps.task_summary(sol, sc.fd) if caps.task_summary is not None else None

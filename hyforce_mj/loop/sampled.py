@@ -6,11 +6,12 @@ instant allowed), hold ``u`` for one period; the plant's declared capabilities
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Callable
 from typing import Any
 
 from ..core.control import Controller, Measurement, SampledController
-from ..errors import RunError
+from ..errors import InputError, RunError
 from ..sim.plant import StepPlant
 from ..sim.sensing import Sensor
 from ..sim.trajectory import ContactEvent, Jump, Solution, Trace
@@ -35,6 +36,7 @@ def run_sampled(
     observer: Observer | None = None,
     chatter_dwell: float = 0.0,
     stop: Stop | None = None,
+    closed_loop: str | None = None,
 ) -> Solution:
     """Sampled closed loop: measure, jump (controller.settle), hold u for ``period`` s.
 
@@ -44,7 +46,15 @@ def run_sampled(
     closer than ``chatter_dwell`` s (if > 0), and as "jumps" after ``max_jumps`` switches.
     A ``RunError`` of the plant (e.g. the arm's own divergence check) ends the run as
     "diverged" with its message.
+
+    ``closed_loop`` ("auto", "python", "native"; default ``HYFORCE_CLOSED_LOOP``, else
+    "auto"): where the plant offers a compiled closed loop (``capabilities.blocks``, the
+    arm's) it runs whole blocks of periods there with the same numbers, unless an observer,
+    a stop condition or "python" asks for this loop (:func:`closed_loop_runner`).
     """
+    runner = closed_loop_runner(plant, controller, sensor, period, observer, stop, closed_loop)
+    if runner is not None:
+        return runner.run(q0, duration, max_jumps, penetration_limit, chatter_dwell, progress)
     n = int(round(duration / period))
     trace = Trace()
     jumps: list[Jump] = []
@@ -127,6 +137,45 @@ def run_sampled(
 
 
 _ZENO_JUMPS = 16  # jumps at one sampling instant before the run stops as "zeno" (as reduced/events.py)
+CLOSED_LOOPS = ("auto", "python", "native")
+
+
+def closed_loop_mode(value: str | None = None) -> str:
+    """``value``, else ``HYFORCE_CLOSED_LOOP``, else "auto" (one of :data:`CLOSED_LOOPS`)."""
+    field = "closed_loop" if value is not None else "HYFORCE_CLOSED_LOOP"
+    raw = value if value is not None else os.environ.get("HYFORCE_CLOSED_LOOP", "auto")
+    v = raw.strip().lower() or "auto"
+    if v not in CLOSED_LOOPS:
+        raise InputError(field, f"must be one of {', '.join(CLOSED_LOOPS)}, got {raw!r}")
+    return v
+
+
+def closed_loop_runner(plant: StepPlant, controller: Any, sensor: Sensor, period: float,
+                       observer: Observer | None, stop: Stop | None,
+                       closed_loop: str | None = None) -> Any:
+    """The one place that decides where a sampled run runs: the plant's compiled closed
+    loop (``capabilities.blocks``, e.g. :class:`hyforce_mj.arm.blocks.BlockRunner`) or None
+    for :func:`run_sampled`'s Python loop. This loop's own reasons come first (an observer
+    or a stop condition watches every sample, ``closed_loop`` = "python"), then the plant's
+    (:func:`hyforce_mj.arm.blocks.refusal`); the plant records the choice and its reason
+    (the arm's metrics ``closed_loop``, ``closed_loop_reason``). "native" makes a refusal
+    an ``InputError`` naming ``closed_loop`` with the reason."""
+    blocks = plant.capabilities.blocks
+    mode = closed_loop_mode(closed_loop)
+    if blocks is None:
+        if mode == "native":
+            raise InputError("closed_loop", "this plant has no compiled closed loop")
+        return None
+    refused = ("an observer watches every sample" if observer is not None
+               else "a stop condition is checked at every sample" if stop is not None
+               else "closed_loop = 'python' (HYFORCE_CLOSED_LOOP or LoopOptions)"
+               if mode == "python" else None)
+    runner = blocks(controller, sensor, period, refused)
+    if runner is None and mode == "native":
+        raise InputError("closed_loop", "the compiled closed loop cannot run this: "
+                                        f"{getattr(plant, 'closed_loop_reason', '?')}")
+    return runner
+
 
 
 def sampled_update(controller: Any) -> Callable[[float, int, Measurement], tuple[int, float]] | None:

@@ -79,6 +79,10 @@ class ArmMetrics:
     max_friction_prediction_error_n: float | None = None
     #: with a [task] only: the sliding study's block (hyforce_mj.arm.sliding)
     sliding: dict[str, Any] | None = None
+    #: the run loop: "native" (the whole closed loop compiled, arm/blocks.py) or "python"
+    #: (loop/sampled.py), and why (absent in summaries written before it existed)
+    closed_loop: str | None = None
+    closed_loop_reason: str | None = None
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> ArmMetrics:
@@ -104,7 +108,8 @@ class ArmMetrics:
         return d
 
 
-_OPTIONAL = {"mu", "max_friction_prediction_error_n", "sliding"}  #: keys only some arm runs have
+_OPTIONAL = {"mu", "max_friction_prediction_error_n", "sliding", "closed_loop",
+             "closed_loop_reason"}  #: keys only some arm runs have
 
 
 @dataclass(frozen=True, slots=True)

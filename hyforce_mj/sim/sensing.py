@@ -213,6 +213,38 @@ class Sensor:
                                     "must be > 0 when a [sensor] stage is on")
             self._pipe = ForcePipeline(self.sensor, dt, cfg.seed)
 
+    @property
+    def builtin(self) -> bool:
+        """Whether the force source is the contact force (no reading callback): what the
+        arm's compiled closed loop can measure itself (:mod:`hyforce_mj.arm.blocks`)."""
+        return self._source is None
+
+    def stages(self) -> dict[str, float]:
+        """The pipeline's numbers as :meth:`measure` uses them (the compiled closed loop's):
+        ``noisy``, ``pipe`` (a stage is on), ``bias`` [N], ``drift`` (on), ``drift_step``
+        (drift * sqrt(dt) [N]), ``lowpass`` (on), ``alpha``, ``average``, ``hold``,
+        ``quantization`` [N], ``delay`` (samples)."""
+        c, p = self.sensor, self._pipe
+        return {"noisy": float(self._noisy), "pipe": float(p is not None),
+                "bias": c.bias, "drift": float(c.drift > 0),
+                "drift_step": c.drift * math.sqrt(p.dt) if p is not None else 0.0,
+                "lowpass": float(c.lowpass_hz > 0), "alpha": p._a if p is not None else 1.0,
+                "average": float(c.moving_average), "hold": float(c.hold),
+                "quantization": c.quantization, "delay": float(c.delay)}
+
+    def draw(self, count: int, first: bool) -> tuple[np.ndarray | None, np.ndarray | None]:
+        """The noise of the next ``count`` samples, drawn as ``count`` calls of
+        :meth:`measure` draw it (the same numbers, the same generators' order): the
+        ``(count, 3)`` x1, x2, fc noise [mm, mm/s, N] (None if not noisy) and the drift's
+        standard normals, one per sample after the run's first (``first``: the block starts
+        there; None without drift)."""
+        noise = self.rng.standard_normal((count, 3)) * self._std if self._noisy else None
+        p = self._pipe
+        drift = None
+        if p is not None and p.cfg.drift > 0:
+            drift = p._rng.standard_normal(count - 1 if first else count)
+        return noise, drift
+
     def measure(self, s: PlantState) -> Measurement:
         f = s.fc if self._source is None else self._source()
         pipe = self._pipe

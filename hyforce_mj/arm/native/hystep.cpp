@@ -601,3 +601,6 @@ HY_API void hy_terms(void* h, const double* q, const double* v, double* minv, do
 }
 
 }  // extern "C"
+
+// The compiled closed loop (whole blocks of control periods): its own file, one unit.
+#include "hyloop.cpp"

@@ -76,6 +76,14 @@ def _command(out: Path) -> list[str]:
             f"-Wl,-rpath,{lib.parent}"]
 
 
+def sources() -> list[Path]:
+    """The files compiled into the library: ``hystep.cpp`` and what it includes from its
+    folder (``hystep.h``, the closed loop's ``hyloop.cpp``/``hyloop.h``), in a fixed order."""
+    here = SOURCE.parent
+    return [SOURCE, HEADER, *sorted(p for p in (*here.glob("*.cpp"), *here.glob("*.h"))
+                                    if p not in (SOURCE, HEADER))]
+
+
 def library_path() -> Path:
     """The cached library for this source, these versions and this compiler (not built)."""
     cmd = _command(Path("OUT"))
@@ -85,7 +93,7 @@ def library_path() -> Path:
     except OSError as e:
         raise NativeUnavailable(f"compiler {cmd[0]} does not run: {e}") from None
     h = hashlib.sha256()
-    for part in (SOURCE.read_bytes(), HEADER.read_bytes(), mujoco.__version__.encode(),
+    for part in (*(f.read_bytes() for f in sources()), mujoco.__version__.encode(),
                  pin.__version__.encode(), ver.encode(), " ".join(cmd).encode(),
                  sys.platform.encode()):
         h.update(part)
