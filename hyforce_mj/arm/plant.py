@@ -26,7 +26,7 @@ import pinocchio as pin
 
 from hyforce_mj.arm.contact import set_plate_contact
 from hyforce_mj.arm.loop import InnerLoop, make_loop
-from hyforce_mj.arm.model import World, build_world
+from hyforce_mj.arm.model import World
 from hyforce_mj.arm.osc import OSC
 from hyforce_mj.errors import InputError, RunError, ScenarioError
 from hyforce_mj.scenario.arm import ArmConfig, check_friction
@@ -136,7 +136,9 @@ class ArmPlant:
         #: which run loop drove the plant ("native": arm/blocks.py, "python":
         #: loop/sampled.py) and why (set by :meth:`blocks` when a run starts)
         self.closed_loop, self.closed_loop_reason = "python", "not run by the sampled loop"
-        self.world = w = build_world(config, mu, wrist)
+        from hyforce_mj.arm.worlds import world_for
+
+        self.world = w = world_for(config, mu, wrist)  # a study's worker reuses it (worlds.py)
         set_plate_contact(w, ke, be, config.friction_damping)
         #: contact.SurfaceStep or None: the plate's solref changes at its time (see step)
         self.surface_step = surface_step

@@ -21,6 +21,7 @@ from typing import Any, TypeVar
 from ..errors import InputError, OutputError, RunError
 from ..io.results import dumps
 from ..io.table import Table
+from ..sim.reuse import shared_worlds
 from .journal import JOURNAL, Journal, encoded
 from .pool import _start_method, check_workers, run_tasks
 
@@ -47,9 +48,12 @@ def tick(cases: float) -> None:
 
 
 def _with_ticks(fn: Callable[[T], Any], task: T) -> tuple[tuple[str, Any], float]:
-    """``(encoded(fn, task), the ticks it added)``, where the task ran."""
+    """``(encoded(fn, task), the ticks it added)``, where the task ran; its arm runs reuse
+    the worker's built worlds (:func:`hyforce_mj.arm.worlds.shared_worlds`: only the start,
+    gains, seed, noise or ke, be differ between a study's cases, else a rebuild)."""
     before = _ticked
-    out = encoded(fn, task)
+    with shared_worlds():
+        out = encoded(fn, task)
     return out, _ticked - before
 
 
@@ -107,8 +111,15 @@ def run_journaled(fn: Callable[[T], R], todo: Sequence[T], keys: Sequence[str], 
             watcher.join()
         _TICKS = outer
         bar.close()
+        _drop_worlds()
     return time.perf_counter() - t0
 
+
+def _drop_worlds() -> None:
+    """Release the worlds this process's tasks cached (pool workers drop theirs on exit)."""
+    mod = sys.modules.get("hyforce_mj.arm.worlds")
+    if mod is not None:
+        mod.clear()
 
 
 @dataclass(frozen=True)
