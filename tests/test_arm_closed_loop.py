@@ -185,6 +185,25 @@ def test_parity_of_the_divergence_checks() -> None:
 
 
 @needs_native
+def test_parity_of_the_basin_maps_early_stop() -> None:
+    """The basin map's early stop (the certificate's set, studies.lawset.Settling) given as
+    data (core.certificate.QuadraticStop) runs compiled and stops at the sample where the
+    Python loop stops with the Settling's own method."""
+    from hyforce_mj.studies.lawset import settling
+
+    sc = _nominal(run={"duration": 3.0})
+    settle = settling(sc)
+    stop = settle.stop_condition()
+    assert stop is not None
+    a = run(sc, loop=LoopOptions(stop=settle.stop))
+    b = run(sc, loop=LoopOptions(stop=stop))
+    assert (a.arm.closed_loop, b.arm.closed_loop) == ("python", "native")
+    _same(a, b)
+    assert b.solution.termination == "stopped" and b.t[-1] < 3.0
+    assert settle.certified(float(b.x1[-1]), float(b.x2[-1]), int(b.q[-1]))
+
+
+@needs_native
 def test_the_decision_and_its_reasons(monkeypatch: pytest.MonkeyPatch) -> None:
     """One place decides (sampled.closed_loop_runner): an observer, a stop condition,
     HYFORCE_CLOSED_LOOP=python and a Python SampledController keep the Python loop, with the
@@ -195,7 +214,7 @@ def test_the_decision_and_its_reasons(monkeypatch: pytest.MonkeyPatch) -> None:
     assert r.arm.closed_loop == "python" and r.arm.closed_loop_reason.startswith("an observer")
     assert len(seen) == 11
     r = run(sc, loop=LoopOptions(stop=lambda t, q, x1, x2: False))
-    assert r.arm.closed_loop_reason.startswith("a stop condition")
+    assert r.arm.closed_loop_reason.startswith("a stop condition in Python")
 
     class Hold:
         def update(self, t: float, q: int, y: Any) -> tuple[int, float]:
@@ -220,5 +239,5 @@ def test_the_header_and_the_tables_agree() -> None:
     assert abi.declarations(nblock.HEADER.read_text()) == {"HY_API": nblock.PROTOTYPES}
     assert blocks.ZENO_JUMPS == sampled._ZENO_JUMPS
     _, config, info, codes = nblock.header()
-    assert codes["BLOCK"] == 0 and codes["TIME"] == 1 and len(codes) == 9
+    assert codes["BLOCK"] == 0 and codes["TIME"] == 1 and len(codes) == 10
     assert "drift_step" in config and "u_held" in info

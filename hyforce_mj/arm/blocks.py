@@ -7,12 +7,13 @@ handed back to Python a block at a time. One interface, two implementations: the
 
 What it runs (:func:`refusal` says why not, else None): an ``AffineController`` (every
 built-in law, ``law = "affine"``), the built-in sensor (noise and ``[sensor]`` stages on the
-contact force), the compiled inner loop, no ``[task]`` and no ``[environment] step``, a period
-that is a whole number of physics steps. The noise is drawn in Python from the sensor's own
-generators, a block at a time in the order ``Sensor.measure`` draws it (:meth:`Sensor.draw`),
-so a seed gives the same numbers on both paths. Observers, a stop condition and Python
-``SampledController`` s keep the Python loop (decided in :func:`hyforce_mj.loop.sampled.
-closed_loop`)."""
+contact force), no stop condition or one given as data (``core.certificate.QuadraticStop``,
+the basin map's early stop), the compiled inner loop, no ``[task]``, no ``[environment]
+step``, a period that is a whole number of physics steps. The noise is drawn in Python from
+the sensor's own generators, a block at a time in the order ``Sensor.measure`` draws it
+(:meth:`Sensor.draw`), so a seed gives the same numbers on both paths. Observers, a stop
+condition in Python and ``SampledController`` s keep the Python loop (decided in
+:func:`hyforce_mj.loop.sampled.closed_loop_runner`)."""
 
 from __future__ import annotations
 
@@ -22,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from ..core.affine import AffineController
+from ..core.certificate import QuadraticStop
 from ..core.control import Discontinuous, HybridHysteresis, Threshold
 from ..sim.sensing import Sensor
 from ..sim.trajectory import ContactEvent, Jump, Solution, Trace
@@ -78,8 +80,9 @@ def table(ctrl: AffineController) -> np.ndarray:
 class BlockRunner:
     """The compiled closed loop for one run of ``plant`` (after :func:`refusal` said None)."""
 
-    def __init__(self, plant: Any, controller: Any, sensor: Sensor, period: float) -> None:
-        self.plant, self.sensor, self.period = plant, sensor, period
+    def __init__(self, plant: Any, controller: Any, sensor: Sensor, period: float,
+                 stop: QuadraticStop | None = None) -> None:
+        self.plant, self.sensor, self.period, self.stop = plant, sensor, period, stop
         m = machine(controller)
         assert m is not None
         self.ctrl = m
@@ -96,7 +99,8 @@ class BlockRunner:
                   "max_jumps": max_jumps, "penetration_limit": penetration_limit,
                   "chatter_dwell": chatter_dwell, "zeno_jumps": ZENO_JUMPS,
                   "n_modes": len(ctrl.laws),
-                  "n_guards": sum(len(g) for g in ctrl.guard_table), **sensor.stages()}
+                  "n_guards": sum(len(g) for g in ctrl.guard_table), **sensor.stages(),
+                  **_stop(self.stop)}
         cap = min(BLOCK, n + 1)
         nb = NativeBlocks(plant.loop, config, table(ctrl), int(q0), plant.command, cap)
         trace, jumps, contacts = Trace(), [], []
@@ -125,6 +129,15 @@ class BlockRunner:
             plant._u = nb.get("u_held")
             plant._stepped = True
         return Solution(trace, jumps, contacts, termination, message)
+
+
+def _stop(stop: QuadraticStop | None) -> dict[str, float]:
+    """hyloop.h's stop fields of ``stop`` (off for None)."""
+    if stop is None:
+        return {"stop": 0.0, "stop_mode": -1.0, "stop_x1f": 0.0, "stop_a": 0.0,
+                "stop_c": 0.0, "stop_b": 0.0, "stop_level": 0.0}
+    return {"stop": 1.0, "stop_mode": float(stop.mode), "stop_x1f": stop.x1F,
+            "stop_a": stop.a, "stop_c": stop.c, "stop_b": stop.b, "stop_level": stop.level}
 
 
 def _contacts(prev: tuple[float, float, float] | None, samples: np.ndarray,
@@ -158,6 +171,8 @@ def _ending(why: str, nb: Any, plant: Any, max_jumps: int, penetration_limit: fl
     t, x1 = nb.get("t"), nb.get("x1")
     if why == "TIME":
         return "time", ""
+    if why == "STOPPED":
+        return "stopped", f"stop condition held at t = {t:.6g} s (step {k})"
     if why == "NOT_FINITE":
         return "diverged", f"state not finite at t = {t:.6g} s (step {k})"
     if why == "PENETRATION":

@@ -399,19 +399,20 @@ class ArmPlant:
         return (f"arm diverged at t={self.world.mj_data.time:.6f} s, physics step "
                 f"{steps}: x1={m_to_mm(x1)} mm, x2={m_to_mm(x2)} mm/s")
 
-    def blocks(self, controller: Any, sensor: Any, period: float, refused: str | None
-               ) -> Any:
+    def blocks(self, controller: Any, sensor: Any, period: float, stop: Any,
+               refused: str | None) -> Any:
         """The compiled closed loop for a run (:class:`hyforce_mj.arm.blocks.BlockRunner`)
-        or None for the Python loop: ``refused`` is the run loop's own reason (an observer,
-        a stop condition, the option), else :func:`hyforce_mj.arm.blocks.refusal` decides.
-        The choice and its reason are the metrics' ``closed_loop``, ``closed_loop_reason``."""
+        or None for the Python loop (``stop``: None or a ``QuadraticStop``). ``refused``: the
+        run loop's own reason (an observer, a Python stop condition, the option), else
+        :func:`hyforce_mj.arm.blocks.refusal` decides. The choice and its reason are the
+        metrics' ``closed_loop``, ``closed_loop_reason``."""
         from hyforce_mj.arm.blocks import BlockRunner, refusal
 
         why = refused if refused is not None else refusal(self, controller, sensor, period)
         self.closed_loop = "python" if why is not None else "native"
         self.closed_loop_reason = why if why is not None else (
             "an affine controller, the built-in sensor and the compiled inner loop")
-        return None if why is not None else BlockRunner(self, controller, sensor, period)
+        return None if why is not None else BlockRunner(self, controller, sensor, period, stop)
 
     def metrics(self) -> dict[str, Any]:
         """Inner-loop quality: drifts, torque use, saturation, apparent masses, force check."""

@@ -64,9 +64,36 @@ class Certificate:
         """``holds`` as ``run(stop=...)`` calls it (time [s] unused)."""
         return self.holds(x1, x2, q)
 
+    def stop_in(self, mode: int) -> QuadraticStop:
+        """:meth:`value` ``< level`` in mode ``mode`` as a :class:`QuadraticStop`."""
+        (a, c), (_, b) = self.P
+        return QuadraticStop(int(mode), self.x1F, a, c, b, self.level)
+
     def to_dict(self) -> dict[str, object]:
         return {"P": [list(r) for r in self.P], "x1F": self.x1F, "r_max": self.r_max,
                 "r_cert": self.r_cert, "level": self.level, "margin": MARGIN}
+
+
+@dataclass(frozen=True)
+class QuadraticStop:
+    """A stop condition as data (``run(stop=...)``; the arm's compiled closed loop runs it
+    too): stop at the first sample where ``q == mode`` and ``V < level``,
+    ``V = a z1^2 + 2 c z1 x2 + b x2^2``, ``z1 = x1 - x1F`` (x1 [mm], x2 [mm/s], the true
+    state), :meth:`Certificate.value`'s arithmetic in its order."""
+
+    mode: int
+    x1F: float
+    a: float
+    c: float
+    b: float
+    level: float
+
+    def __call__(self, t: float, q: int, x1: float, x2: float) -> bool:
+        if q != self.mode:
+            return False
+        a, c, b = self.a, self.c, self.b
+        z1 = x1 - self.x1F
+        return a * z1 * z1 + 2.0 * c * z1 * x2 + b * x2 * x2 < self.level
 
 
 def make(ke: float, be: float, fd: float, kf: float, mass: float, p1: float, p2: float,

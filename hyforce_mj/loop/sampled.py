@@ -10,6 +10,7 @@ import os
 from collections.abc import Callable
 from typing import Any
 
+from ..core.certificate import QuadraticStop
 from ..core.control import Controller, Measurement, SampledController
 from ..errors import InputError, RunError
 from ..sim.plant import StepPlant
@@ -50,7 +51,7 @@ def run_sampled(
     ``closed_loop`` ("auto", "python", "native"; default ``HYFORCE_CLOSED_LOOP``, else
     "auto"): where the plant offers a compiled closed loop (``capabilities.blocks``, the
     arm's) it runs whole blocks of periods there with the same numbers, unless an observer,
-    a stop condition or "python" asks for this loop (:func:`closed_loop_runner`).
+    a stop condition in Python or "python" asks for this loop (:func:`closed_loop_runner`).
     """
     runner = closed_loop_runner(plant, controller, sensor, period, observer, stop, closed_loop)
     if runner is not None:
@@ -156,7 +157,8 @@ def closed_loop_runner(plant: StepPlant, controller: Any, sensor: Sensor, period
     """The one place that decides where a sampled run runs: the plant's compiled closed
     loop (``capabilities.blocks``, e.g. :class:`hyforce_mj.arm.blocks.BlockRunner`) or None
     for :func:`run_sampled`'s Python loop. This loop's own reasons come first (an observer
-    or a stop condition watches every sample, ``closed_loop`` = "python"), then the plant's
+    or a Python stop condition watches every sample, ``closed_loop`` = "python"; a
+    :class:`~hyforce_mj.core.certificate.QuadraticStop` is data and runs compiled), then the plant's
     (:func:`hyforce_mj.arm.blocks.refusal`); the plant records the choice and its reason
     (the arm's metrics ``closed_loop``, ``closed_loop_reason``). "native" makes a refusal
     an ``InputError`` naming ``closed_loop`` with the reason."""
@@ -167,10 +169,11 @@ def closed_loop_runner(plant: StepPlant, controller: Any, sensor: Sensor, period
             raise InputError("closed_loop", "this plant has no compiled closed loop")
         return None
     refused = ("an observer watches every sample" if observer is not None
-               else "a stop condition is checked at every sample" if stop is not None
+               else "a stop condition in Python (a core.certificate.QuadraticStop is data)"
+               if stop is not None and not isinstance(stop, QuadraticStop)
                else "closed_loop = 'python' (HYFORCE_CLOSED_LOOP or LoopOptions)"
                if mode == "python" else None)
-    runner = blocks(controller, sensor, period, refused)
+    runner = blocks(controller, sensor, period, stop, refused)
     if runner is None and mode == "native":
         raise InputError("closed_loop", "the compiled closed loop cannot run this: "
                                         f"{getattr(plant, 'closed_loop_reason', '?')}")

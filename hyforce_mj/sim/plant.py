@@ -39,10 +39,11 @@ class Capabilities:
       ``summary.ArmMetrics.from_plant``);
     * ``task_summary(solution, fd)``: a task's block of the summary (the arm's [task]:
       ``sliding``), None without a task;
-    * ``blocks(controller, sensor, period, refused)``: the plant's compiled closed loop for
-      a run (an object with ``run(q0, duration, max_jumps, penetration_limit, chatter_dwell,
-      progress) -> Solution``, the same Solution as the sampled loop) or None for the Python
-      loop; ``refused`` is the loop's own reason not to (the arm's: arm/blocks.py).
+    * ``blocks(controller, sensor, period, stop, refused)``: the plant's compiled closed
+      loop for a run (``stop``: None or a ``core.certificate.QuadraticStop``): an object
+      with ``run(q0, duration, max_jumps, penetration_limit, chatter_dwell, progress) ->
+      Solution`` (the sampled loop's Solution), or None for the Python loop; ``refused`` is
+      the loop's own reason not to (the arm's: arm/blocks.py).
     """
 
     contact_events: Callable[[], list[ContactEvent]] | None = None
@@ -50,7 +51,7 @@ class Capabilities:
     wrist_force: Callable[[], float] | None = None
     metrics: Callable[[], dict[str, Any]] | None = None
     task_summary: Callable[[Solution, float], dict[str, Any] | None] | None = None
-    blocks: Callable[[Any, Any, float, str | None], Any] | None = None
+    blocks: Callable[[Any, Any, float, Any, str | None], Any] | None = None
 
 
 class StepPlant(Protocol):

@@ -153,7 +153,7 @@ def cells(task: Task) -> list[list[Any]]:
     settle = settling(sc)
     ctrl = sc.build_controller()
     x1s, x2s, n1 = centres(p.x1), centres(p.x2), p.x1[2]
-    stop = settle.stop if (settle.cert is not None and p.early_stop
+    stop = settle.stop_condition() if (settle.cert is not None and p.early_stop
                            and _stop_allowed(sc, task.plant)) else None
     exact = task.plant == "reduced" and sc.noise.sample_time == 0
     recs = (start(sc, ctrl, settle, float(x1s[k % n1]), float(x2s[k // n1]), task.plant, stop,

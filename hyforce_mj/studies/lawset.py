@@ -240,6 +240,13 @@ class Settling:
         """``certified`` as ``run(stop=...)`` calls it (time [s] unused)."""
         return self.certified(x1, x2, q)
 
+    def stop_condition(self) -> certificate.QuadraticStop | None:
+        """:meth:`stop` as data (a ``core.certificate.QuadraticStop``: the same test, which
+        the arm's compiled closed loop runs too); None without a certificate."""
+        if self.cert is None or self.mode is None:
+            return None
+        return self.cert.stop_in(self.mode)
+
     @property
     def rule(self) -> str:
         """The settling rule in words (the studies' markdown)."""

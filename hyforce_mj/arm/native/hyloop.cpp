@@ -227,6 +227,12 @@ struct Loop {
       info[I_u] = u;
       row(t, x1, x2, fc, f, q, u);
       if (k == n) { status = HY_LOOP_TIME; break; }
+      if (c[L_stop] != 0.0 && q == static_cast<int>(c[L_stop_mode])) {
+        const double z1 = x1 - c[L_stop_x1f];  // QuadraticStop.__call__'s arithmetic
+        const double v = c[L_stop_a] * z1 * z1 + 2.0 * c[L_stop_c] * z1 * x2 +
+                         c[L_stop_b] * x2 * x2;
+        if (v < c[L_stop_level]) { status = HY_LOOP_STOPPED; break; }
+      }
       if (!std::isfinite(u)) { status = HY_LOOP_BAD_U; break; }
       u_held = u;
       stepped = true;

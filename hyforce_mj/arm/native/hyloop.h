@@ -16,7 +16,7 @@
 #ifndef HYFORCE_HYLOOP_H_
 #define HYFORCE_HYLOOP_H_
 
-#define HY_LOOP_VERSION 1
+#define HY_LOOP_VERSION 2
 
 // Config: fixed for one run. The controller table follows in its own vector: per mode
 // (kx1, kx2, kfc, u0), then per mode the index of its first guard (n_modes + 1 entries),
@@ -41,7 +41,14 @@
   X(quantization, 1)     /* [N]; 0: off                                                    */ \
   X(delay, 1)            /* samples                                                        */ \
   X(n_modes, 1)                                                                               \
-  X(n_guards, 1)
+  X(n_guards, 1)                                                                              \
+  X(stop, 1)             /* 1: stop when q = stop_mode and V < stop_level (true state):    */ \
+  X(stop_mode, 1)        /* V = a z1 z1 + 2 c z1 x2 + b x2 x2, z1 = x1 - stop_x1f          */ \
+  X(stop_x1f, 1)         /* (core/certificate.QuadraticStop) [mm]                          */ \
+  X(stop_a, 1)                                                                                \
+  X(stop_c, 1)                                                                                \
+  X(stop_b, 1)                                                                                \
+  X(stop_level, 1)
 
 // Info: written by every hy_loop_block call (the run's position and the block's counts).
 #define HY_LOOP_INFO_FIELDS(X)                                                                \
@@ -68,6 +75,7 @@
 #define HY_LOOP_ZENO 6       // more than zeno_jumps jumps at one instant: "zeno"
 #define HY_LOOP_BAD_U 7      // a non-finite command before a step: "diverged"
 #define HY_LOOP_ARM 8        // the step diverged (hy_step returned 1): "diverged"
+#define HY_LOOP_STOPPED 9    // the stop condition held at sample k (after its rows): "stopped"
 
 #ifndef HY_API
 #define HY_API __attribute__((visibility("default")))
