@@ -1,7 +1,8 @@
 """Performance figures of issue 5, each a ratio measured in this run on this machine.
 
     python -m benchmarks.run [--json] [--quick] [--reps N | --repeat N]
-        [--only arm,reduced,sweep,basin,arm_sweep,video,memory] [--basin-size N] [--arm-ke LIST]
+        [--only arm,reduced,sweep,basin,arm_sweep,video,memory,arm_run,arm_table1,arm_basin]
+        [--basin-size N] [--arm-ke LIST] [--arm-basin-size N]
 
 Every figure is the median of ``--reps`` (default 5, >= 5 unless --quick) repetitions with min
 and max; the two sides of each ratio are measured alternately in the same process (memory: in
@@ -34,6 +35,10 @@ child processes). See benchmarks/README.md for the definitions and the results t
 5. ``arm_peak_rss_mb``: peak RSS of ``hyforce run`` on the arm for 240 s simulated (child
    process, ``os.wait4``), with a 60 s run for flatness (both draw the figures' 50 000 rows:
    a run shorter than 50 s draws fewer, a step of the figure, not of the duration).
+6. The compiled closed loop (issue 24): ``arm_run_ratio``, the whole ``run()`` of arm_nominal
+   over the compiled floor of its physics steps; ``arm_table1_speedup`` and
+   ``arm_basin_speedup``, Table I on the arm and a 6 x 6 x 3 arm basin map on the path before
+   (``HYFORCE_CLOSED_LOOP=python``, ``HYFORCE_REUSE_WORLDS=0``) over today's, alternately.
 """
 
 from __future__ import annotations
@@ -236,7 +241,7 @@ def bench_arm(reps: int, n: int) -> dict[str, Any]:
            "floor_us_per_physics_step": stats(floors),
            "loop_us_per_control_period": stats([x * b.substeps for x in loops]),
            "floor_us_per_control_period": stats([x * b.substeps for x in floors]),
-           "inner_loop": b.plant.inner_loop,
+           "inner_loop": b.plant.inner_loop, "closed_loop": b.plant.closed_loop,
            "physics_steps_per_rep": n, "in_contact": b.contact, "profile_us": prof,
            "target": "<= 1.5"}
     if native:
@@ -511,6 +516,162 @@ def bench_arm_sweep(reps: int, kes: tuple[float, ...]) -> dict[str, Any]:
     return out | {"ke": list(kes), "cases": len(kes) * len(params.laws)}
 
 
+# ----------------------------------------------------------- 6. the compiled closed loop
+#: the code path before issue 24: the Python sampled loop, a new world per case
+OLD_PATH = {"HYFORCE_CLOSED_LOOP": "python", "HYFORCE_REUSE_WORLDS": "0"}
+
+
+class _Env:
+    """Set environment variables for a block (restored after)."""
+
+    def __init__(self, values: dict[str, str] | None) -> None:
+        self.values, self.saved = values or {}, {}
+
+    def __enter__(self) -> None:
+        self.saved = {k: os.environ.get(k) for k in self.values}
+        os.environ.update(self.values)
+
+    def __exit__(self, *exc: object) -> None:
+        for k, v in self.saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
+def _free_floor() -> Callable[[int], float]:
+    """ns per physics step of the compiled floor at the nominal start (free flight, 1 mm
+    above the plate), the arm held by ``qfrc_applied = qfrc_bias`` (gravity at rest), restored
+    before each call."""
+    from hyforce_mj.arm.native import NativeStep, _testing
+    from hyforce_mj.loop.run import make_plant
+    from hyforce_mj.scenario import load
+
+    plant, _ = make_plant(load(ARM))
+    assert isinstance(plant.loop, NativeStep)
+    w = plant.world
+    w.mj_data.qfrc_applied[:] = w.mj_data.qfrc_bias
+    snap = plant.snapshot()
+    floor = _testing.floor(plant.loop)
+
+    def timed(n: int) -> float:
+        plant.restore(snap)
+        w.mj_data.qfrc_applied[:] = w.mj_data.qfrc_bias
+        t0 = _ns()
+        floor(n)
+        return (_ns() - t0) / n
+
+    timed(200)
+    return timed
+
+
+def bench_arm_run(reps: int) -> dict[str, Any]:
+    """6a. The whole ``run()`` of ``arm_nominal`` (5 s, 20 000 physics steps: plant build,
+    design, the compiled closed loop, the result) over the compiled floor of its physics
+    steps: each step at the floor's cost in its own phase (free flight: at the start state;
+    in contact: at t = 3 s, ArmBench), weighted by the run's control periods in and out of
+    contact. Beside it the same run on the Python closed loop (the path before issue 24)."""
+    from hyforce_mj.loop.run import LoopOptions, run
+    from hyforce_mj.scenario import load
+    from hyforce_mj.sim.reuse import shared_worlds
+
+    sc = load(ARM)
+    b = ArmBench()
+    free = _free_floor()
+    run(sc)  # warm-up: the library, the first build
+    ratios, warm_ratios, walls, warm_walls, floors, py_walls, speedups = [], [], [], [], [], [], []
+    paths = set()
+    for _ in range(reps):
+        fc = b.compiled_floor(4000)
+        ff = free(4000)
+        t0 = _ns()
+        r = run(sc)
+        wall = _ns() - t0
+        with shared_worlds():  # a study's case: the worker's world reused
+            run(sc.replace(initial={"x1": -1.5}))
+            t0 = _ns()
+            run(sc)
+            warm = _ns() - t0
+        t0 = _ns()
+        run(sc, loop=LoopOptions(closed_loop="python"))
+        py = _ns() - t0
+        assert r.arm is not None
+        paths.add(r.arm.closed_loop)
+        x1 = r.x1
+        contact = float(np.mean(x1 >= 0.0))  # rows in contact (one per period, and the jumps')
+        steps = r.arm.physics_steps
+        floor = steps * (contact * fc + (1.0 - contact) * ff)
+        ratios.append(wall / floor)
+        warm_ratios.append(warm / floor)
+        walls.append(wall / 1e9)
+        warm_walls.append(warm / 1e9)
+        floors.append(floor / 1e9)
+        py_walls.append(py / 1e9)
+        speedups.append(py / wall)
+    return {"arm_run_ratio": stats(ratios), "warm_run_ratio": stats(warm_ratios),
+            "run_s": stats(walls), "warm_run_s": stats(warm_walls), "floor_s": stats(floors),
+            "python_loop_run_s": stats(py_walls), "python_loop_over_run": stats(speedups),
+            "closed_loop": sorted(paths), "physics_steps": 20000, "target": "<= 1.1"}
+
+
+def _old_vs_new(work: Callable[[], Any], reps: int) -> dict[str, Any]:
+    """``work()`` on today's path (compiled closed loop, reused worlds) and on the path
+    before (OLD_PATH), alternately (today's first), after a warm-up (the library loaded, a
+    first arm run); seconds and old/new."""
+    _warm_arm()
+    new, old = [], []
+    for _ in range(reps):
+        for env, out in ((None, new), (OLD_PATH, old)):
+            with _Env(env):
+                t0 = _ns()
+                work()
+                out.append((_ns() - t0) / 1e9)
+    return {"speedup": stats([o / n for o, n in zip(old, new, strict=True)]),
+            "new_s": stats(new), "old_s": stats(old), "target": ">= 1.3"}
+
+
+def bench_arm_table1(reps: int, kes: tuple[float, ...]) -> dict[str, Any]:
+    """6b. Table I on the arm (``sweep``, arm_nominal, ``--ke``, tol 0.01 mm, 1 worker, fresh
+    journal) on today's path over the path before (OLD_PATH)."""
+    from hyforce_mj.scenario import load
+    from hyforce_mj.studies.sweep import sweep
+    from hyforce_mj.studies.sweep_case import SweepParams
+
+    sc = load(ARM)
+    params = SweepParams(ke=kes, tol=0.01)
+    tables: list[str] = []
+
+    def work() -> None:
+        with tempfile.TemporaryDirectory() as d:
+            tables.append(sweep(sc, params, d, workers=1).table.to_csv())
+
+    out = _old_vs_new(work, reps)
+    return out | {"ke": list(kes), "cases": len(kes) * len(params.laws),
+                  "same_table": len(set(tables)) == 1}
+
+
+def bench_arm_basin(reps: int, size: int) -> dict[str, Any]:
+    """6c. A ``size`` x ``size`` x 3 laws no-bounce map on the arm (arm_nominal, x1_0 in
+    [-5, 0] mm, x2_0 in [0, 50] mm/s, early stop, 1 worker, fresh journal, no figures; with
+    the reduced map of the same grid that an arm map makes) on today's path over the path
+    before (OLD_PATH)."""
+    from hyforce_mj.scenario import load
+    from hyforce_mj.studies.basin import basin
+    from hyforce_mj.studies.basin_start import BasinParams
+
+    sc = load(ARM)
+    params = BasinParams(x1=(-5.0, 0.0, size), x2=(0.0, 50.0, size))
+    tables: list[str] = []
+
+    def work() -> None:
+        with tempfile.TemporaryDirectory() as d:
+            tables.append(basin(sc, params, d, workers=1, figures=False).table.to_csv())
+
+    out = _old_vs_new(work, reps)
+    return out | {"grid": [size, size], "laws": list(params.laws),
+                  "same_table": len(set(tables)) == 1}
+
+
 # ---------------------------------------------------------------------------------- 4. video
 def bench_video(reps: int, quick: bool) -> dict[str, Any]:
     try:
@@ -581,7 +742,8 @@ def bench_memory(reps: int, quick: bool) -> dict[str, Any]:
 
 
 # ------------------------------------------------------------------------------------ main
-FIGURES = ("arm", "reduced", "sweep", "basin", "arm_sweep", "video", "memory")
+FIGURES = ("arm", "reduced", "sweep", "basin", "arm_sweep", "video", "memory", "arm_run",
+           "arm_table1", "arm_basin")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -594,6 +756,8 @@ def main(argv: list[str] | None = None) -> int:
                     help="basin map: cells per axis (default 100: 100 x 100 x 3 laws)")
     ap.add_argument("--arm-ke", default="5,10,25,50",
                     help="arm Table I: stiffnesses [N/mm] (default 5,10,25,50)")
+    ap.add_argument("--arm-basin-size", type=int, default=6,
+                    help="arm basin map (6c): cells per axis (default 6: 6 x 6 x 3 laws)")
     ap.add_argument("--only", default=",".join(FIGURES), help="comma list of " + ",".join(FIGURES))
     a = ap.parse_args(argv)
     reps = a.reps or (3 if a.quick else 5)
@@ -623,6 +787,15 @@ def main(argv: list[str] | None = None) -> int:
     if "arm_sweep" in only:
         log("arm Table I scaling ...")
         res["arm_sweep"] = bench_arm_sweep(reps, tuple(float(k) for k in a.arm_ke.split(",")))
+    if "arm_run" in only:
+        log("arm run() / compiled floor ...")
+        res["arm_run"] = bench_arm_run(reps)
+    if "arm_table1" in only:
+        log("arm Table I, today / before ...")
+        res["arm_table1"] = bench_arm_table1(reps, tuple(float(k) for k in a.arm_ke.split(",")))
+    if "arm_basin" in only:
+        log("arm basin map, today / before ...")
+        res["arm_basin"] = bench_arm_basin(reps, a.arm_basin_size)
     if "video" in only:
         log("video ...")
         res["video"] = bench_video(reps, a.quick)
@@ -634,6 +807,9 @@ def main(argv: list[str] | None = None) -> int:
         "arm_sweep_scaling": res.get("arm_sweep", {}).get("scaling", {}).get("median"),
         "video_fps_ratio": res.get("video", {}).get("video_fps_ratio", {}).get("median"),
         "arm_peak_rss_mb": res.get("memory", {}).get("arm_peak_rss_mb", {}).get("median"),
+        "arm_run_ratio": res.get("arm_run", {}).get("arm_run_ratio", {}).get("median"),
+        "arm_table1_speedup": res.get("arm_table1", {}).get("speedup", {}).get("median"),
+        "arm_basin_speedup": res.get("arm_basin", {}).get("speedup", {}).get("median"),
     }
     out = headline | res
     if a.json:
@@ -712,6 +888,25 @@ def table(r: dict[str, Any]) -> str:
                          f"({v['size'][0]}x{v['size'][1]}) |")
         else:
             lines.append(f"| 4. video | not available | >= 0.8 | {v['reason']} |")
+    if "arm_run" in r:
+        a = r["arm_run"]
+        lines.append(f"| 6a. arm run() / compiled floor | {_fmt(a['arm_run_ratio'])} | <= 1.1 | "
+                     f"run() of arm_nominal {_fmt(a['run_s'])} s vs floor {_fmt(a['floor_s'])} s"
+                     f" ({a['physics_steps']} physics steps, {'/'.join(a['closed_loop'])} "
+                     f"closed loop); a study's case (world reused) "
+                     f"{_fmt(a['warm_run_ratio'])}; the Python closed loop "
+                     f"{_fmt(a['python_loop_run_s'])} s |")
+    for key, name in (("arm_table1", "arm Table I"), ("arm_basin", "arm basin map")):
+        if key not in r:
+            continue
+        b = r[key]
+        what = (f"ke {','.join(f'{k:g}' for k in b['ke'])}, 3 laws" if key == "arm_table1"
+                else f"{b['grid'][0]}x{b['grid'][1]} x {len(b['laws'])} laws")
+        n = "6b" if key == "arm_table1" else "6c"
+        lines.append(f"| {n}. {name}: before / today | {_fmt(b['speedup'])} | >= 1.3 | "
+                     f"{_fmt(b['old_s'])} s before (Python closed loop, a world per case) vs "
+                     f"{_fmt(b['new_s'])} s ({what}, 1 worker; same table: "
+                     f"{'yes' if b['same_table'] else 'NO'}) |")
     if "memory" in r:
         m = r["memory"]
         short = m[f"peak_rss_mb_{m['short_s']:g}s"]

@@ -182,6 +182,19 @@ def test_parity_of_the_divergence_checks() -> None:
                                        0.01, period, closed_loop=mode))
     assert out[0].termination == out[1].termination == "zeno"
     assert out[0].message == out[1].message == "more than 16 jumps at t = 0 s (step 0)"
+    # the arm's own RunError conditions: a command that is not finite (inf at the first
+    # sample: 1e308 * 1 mm + 1e308), the step's divergence (x1 > 0.9 r under 1e6 N)
+    for u, start in (({"x1": -1e308, "const": 1e308}, "non-finite command u=inf at t=0.000000"),
+                     ({"const": 1e6}, "arm diverged at t=0.130250 s, physics step 521")):
+        law = parse([{"name": "push", "u": u}], [])
+        out = []
+        for mode in ("python", "native"):
+            plant, period = make_plant(sc, "arm")
+            out.append(sampled.run_sampled(plant, law, Sensor(sc.noise, sc.sensor, period), 0,
+                                           0.3, period, closed_loop=mode))
+        assert out[0].termination == out[1].termination == "diverged"
+        assert out[0].message == out[1].message and out[0].message.startswith(start)
+        assert np.array_equal(out[0].trace.array(), out[1].trace.array())
 
 
 @needs_native
