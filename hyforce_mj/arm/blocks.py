@@ -69,7 +69,8 @@ def table(ctrl: AffineController) -> np.ndarray:
     """The controller as hyloop.h's table: per mode (kx1, kx2, kfc, u0), the first guard
     of each mode (n_modes + 1), per guard (w1, w2, w3, w0, target, strict)."""
     laws = [v for a in ctrl.laws for v in (a.kx1, a.kx2, a.kfc, a.u0)]
-    first, guards = [0], []
+    first: list[int] = [0]
+    guards: list[float] = []
     for gs in ctrl.guard_table:
         for g in gs:
             guards.extend((g.w1, g.w2, g.w3, g.w0, float(g.target), float(g.strict)))
@@ -103,7 +104,9 @@ class BlockRunner:
                   **_stop(self.stop)}
         cap = min(BLOCK, n + 1)
         nb = NativeBlocks(plant.loop, config, table(ctrl), int(q0), plant.command, cap)
-        trace, jumps, contacts = Trace(), [], []
+        trace = Trace()
+        jumps: list[Jump] = []
+        contacts: list[ContactEvent] = []
         signals = [[g.signal for g in gs] for gs in ctrl.guard_table]
         prev: tuple[float, float, float] | None = None
         termination, message = "time", ""
