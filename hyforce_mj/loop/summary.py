@@ -122,6 +122,10 @@ class ArmMetrics:
     max_face_tilt_deg: float | None = None
     #: the physics engine, on arm.engine = "drake" only ("drake"; absent: MuJoCo)
     engine: str | None = None
+    #: the run loop: "native" (the whole closed loop compiled, arm/blocks.py) or "python"
+    #: (loop/sampled.py), and why (absent in summaries written before it existed)
+    closed_loop: str | None = None
+    closed_loop_reason: str | None = None
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> ArmMetrics:
@@ -148,8 +152,8 @@ class ArmMetrics:
 
 
 _OPTIONAL = {"mu", "max_friction_prediction_error_n", "sliding", "tool", "surface",
-             "contact_points", "inner_loop_reason", "max_face_tilt_deg",
-             "engine"}  #: keys only some arm runs have
+             "contact_points", "inner_loop_reason", "max_face_tilt_deg", "engine",
+             "closed_loop", "closed_loop_reason"}  #: keys only some arm runs have
 
 
 @dataclass(frozen=True, slots=True)
