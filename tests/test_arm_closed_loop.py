@@ -70,6 +70,9 @@ def test_parity_on_every_shipped_arm_scenario(name: str) -> None:
             ("python", "a [task] moves the held reference")
     elif sc.sensor.source == "wrist":
         assert b.arm.closed_loop == "python" and "wrist" in b.arm.closed_loop_reason
+    elif sc.arm.shaped_contact:  # a flat tool or a curved surface: the Python inner loop
+        assert b.arm.closed_loop == "python"
+        assert b.arm.closed_loop_reason.startswith("the inner loop is Python (")
     else:
         assert b.arm.closed_loop == "native", b.arm.closed_loop_reason
     _same(a, b)

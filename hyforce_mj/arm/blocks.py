@@ -54,7 +54,8 @@ def refusal(plant: Any, controller: Any, sensor: Sensor, period: float) -> str |
     if plant.surface_step is not None:
         return "an [environment] step changes the surface mid-run"
     if plant.loop.name != "native":
-        return "the inner loop is Python"
+        why = getattr(plant.loop, "reason", "")  # e.g. a tool/surface shape (arm.shapes)
+        return f"the inner loop is Python ({why})" if why else "the inner loop is Python"
     if sensor.sensor.moving_average > 1 and sensor.sensor.lowpass_hz <= 0 \
             and sys.version_info >= (3, 12):
         return "a moving average on Python >= 3.12 (its sum() is compensated)"
