@@ -53,7 +53,7 @@ def hydroelastic_variant(sc: Scenario, d: float, duration: float = DURATION) -> 
                           "dissipation": float(d), "hydroelastic_modulus": modulus,
                           "slab_thickness": SLAB}
     ctrl = dict(doc.get("controller", {}))
-    if ctrl.get("design", "manual") in ("auto", "robust"):
+    if ctrl.get("design", "manual") == "auto":  # robust: the box is the belief already
         ctrl.setdefault("design_ke", sc.environment.ke)
         ctrl.setdefault("design_be", sc.environment.be)
     doc["controller"] = ctrl
