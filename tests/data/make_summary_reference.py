@@ -4,7 +4,8 @@ Run from the repository root: ``MUJOCO_GL=egl python tests/data/make_summary_ref
 Generated from main at 62061f8 (before the summary became a typed object); regenerated
 after the robust-design merge, which added environment, design_ke, design_be (and
 design.design_ke, design.design_be), and after the slide merge (scenario_resolved's
-environment.mu); no other value changed. The test
+environment.mu), and after the compiled closed loop (the arm's closed_loop and
+closed_loop_reason); no other value changed. The test
 ``tests/test_api.py`` holds the typed summary's serialisation to it: the same keys in the same
 order, and (reduced runs) the same values. ``versions`` is dropped (it names the machine's
 packages). The arm run is recorded for its keys only (its numbers belong to the inner loop).
