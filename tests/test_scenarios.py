@@ -193,6 +193,9 @@ HEADLINES = {
     "arm_ke200": _very_stiff,  # kf = 2: slow too (the engines page's stiff case)
     "arm_tilted": _arm(5e-3),
     "arm_ur5": _arm(5e-3),
+    "arm_ur10": _arm(5e-3),  # derived robots (tests/test_robots.py: their defaults, agreement)
+    "arm_kinova": _arm(5e-3),
+    "arm_xarm7": _arm(5e-3),
     "arm_noisy": _arm(0.05, noisy=True),
     "arm_natural_mass": _arm_natural,
     "mismatch_ke25": _clean_contact(1e-9),  # designed for ke = 10, settles at fd/25
@@ -226,10 +229,10 @@ def test_noise_raises_switching_monotonically(results: dict) -> None:
 
 @pytest.mark.slow
 def test_arm_variants_agree_with_nominal(results: dict) -> None:
-    """Same scenario on a tilted plate and on the UR5: same switch time within 1 ms."""
+    """Same scenario on a tilted plate and on other robots: same switch time within 1 ms."""
     t0 = results["arm_nominal"]["switch_times"][0]
-    for name in ("arm_tilted", "arm_ur5"):
-        assert abs(results[name]["switch_times"][0] - t0) <= 1e-3
+    for name in ("arm_tilted", "arm_ur5", "arm_ur10", "arm_kinova", "arm_xarm7"):
+        assert abs(results[name]["switch_times"][0] - t0) <= 1e-3, name
 
 
 @pytest.mark.slow
