@@ -223,7 +223,7 @@ def markdown(res: EnginesResult) -> str:
         sw = ", ".join(f"{t:.4f}" for t in r.switch_times) or "-"
         iv = "-" if r.impact_velocity is None else f"{r.impact_velocity:.4g}"
         lines.append(f"| {e} | {r.switches} ({sw}) | {iv} | {r.peak_force:.4g} | {r.bounces} "
-                     f"| {r.final_force:.4g} | {r.termination} | {r.wall_per_sim_s:.3g} |")
+                     f"| {r.final_force + 0.0:.4g} | {r.termination} | {r.wall_per_sim_s:.3g} |")
     lines += ["", "| pair | max \\|dx1\\| [mm] | % of fd/ke | max \\|dfc\\| [N] | % of fd "
               "| switch time diff [ms] |", "|---|---|---|---|---|---|"]
     for p in res.pairs:
