@@ -122,3 +122,28 @@ def test_hunt_crossley_on_the_drake_arm_follows_the_reduced_model(tmp_path: Path
     assert res.runs["drake"].bounces == 0 and res.runs["drake"].switches == 1
     with pytest.raises(InputError, match="mujoco cannot run this scenario"):
         eng.engines(f, ("reduced", "mujoco"))
+
+
+@pytest.mark.slow
+def test_each_engine_runs_its_own_engine_whatever_the_file_says(tmp_path: Path) -> None:
+    """A scenario naming arm.engine = "drake" still runs MuJoCo on the mujoco row (the row's
+    engine is set, not inherited); with Drake missing, a Hunt-Crossley scenario has fewer than
+    two engines here and says so."""
+    text = ARM.read_text().replace('robot = "panda"', 'robot = "panda"\nengine = "drake"')
+    f = tmp_path / "drake_named.toml"
+    f.write_text(text)
+    res = eng.engines(f, ("reduced", "mujoco"), duration=1.0)
+    ref = eng.engines(ARM, ("reduced", "mujoco"), duration=1.0)
+    assert res.runs["mujoco"].peak_force == ref.runs["mujoco"].peak_force  # MuJoCo's, exactly
+    assert res.pair("reduced", "mujoco")["max_dx"] == ref.pair("reduced", "mujoco")["max_dx"]
+
+
+def test_fewer_than_two_engines_is_refused(tmp_path: Path,
+                                           monkeypatch: pytest.MonkeyPatch) -> None:
+    real = importlib.util.find_spec
+    monkeypatch.setattr(eng.importlib.util, "find_spec",
+                        lambda name, *a: None if name == "pydrake" else real(name, *a))
+    f = tmp_path / "hc.toml"
+    f.write_text(HC_ARM)
+    with pytest.raises(InputError, match="fewer than two engines can run this scenario"):
+        eng.engines(f)

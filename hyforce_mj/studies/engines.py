@@ -172,13 +172,16 @@ def engines(scenario: Scenario | str | Path, which: Sequence[str] | None = None,
                                  f"mujoco cannot run this scenario: {err.message}") from None
             names.remove("mujoco")
             missing["mujoco"] = str(err.message)
+    if len(names) < 2:
+        raise InputError("engines.engines", "fewer than two engines can run this scenario here "
+                                            f"({'; '.join(missing.values())})")
     T = sc.run.duration
     results: dict[str, RunResult] = {}
     walls: dict[str, float] = {}
     arms = [e for e in names if e in ARM_ENGINES]
     period: float | None = None
     for i, eng in enumerate(arms):
-        esc = sc.with_values(arm={"engine": eng}) if eng != "mujoco" else sc
+        esc = sc if sc.arm.engine == eng else sc.with_values(arm={"engine": eng})
         results[eng], walls[eng] = _timed(lambda esc=esc: run(  # type: ignore[misc]
             esc, plant="arm", loop=LoopOptions(limits=limits)))
         period = results[eng].sample_time
