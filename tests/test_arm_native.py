@@ -64,6 +64,24 @@ SLIDING = {"arm_slide_circle": {"task": {"settle": 0.5}},
            "arm_slide_v50_mu0p2": {"task": {"settle": 0.5, "length": 40.0}}}
 
 
+def test_step_log3_is_pinocchios() -> None:
+    """The step's pose-error log (Pinocchio's log3 without its always-evaluated near-pi branch)
+    equals pin.log3 bit for bit: at identity, at tiny, small, large and near-pi angles (each
+    branch: Taylor series, acos, pi - expansion, the singular axes) and off-orthonormal R."""
+    from hyforce_mj.arm.native import _testing
+
+    rng = np.random.default_rng(11)
+    cases = [np.eye(3)]
+    for angle in (1e-12, 1e-7, 5e-6, 1e-4, 0.3, 2.0, 3.0, np.pi - 1e-3, np.pi - 1e-7, np.pi):
+        for _ in range(20):
+            axis = rng.normal(size=3)
+            cases.append(pin.exp3(angle * axis / np.linalg.norm(axis)))
+    cases += [c + rng.normal(scale=1e-9, size=(3, 3)) for c in cases[1:40]]
+    for rot in cases:
+        mine, ref = _testing.log3(rot), pin.log3(rot)
+        assert np.array_equal(mine, ref), (rot, mine, ref)
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("name", ["arm_nominal", "arm_ur5", "arm_tilted", "arm_natural_mass",
                                   *SLIDING])
@@ -105,6 +123,57 @@ def test_native_run_matches_python_loop(name: str, monkeypatch: pytest.MonkeyPat
             assert lb[key] == pytest.approx(la[key], rel=1e-6, abs=1e-12), key
         assert la["friction_ratio"]["min"] > 1 - 1e-12
 
+
+
+def _eight_joint_urdf(path: Path) -> None:
+    """examples/your_robot.py's arm with two more joints (a roll z after the shoulder, a pitch y
+    in the wrist): 8 revolute joints, so nv = 8."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("your_robot", ROOT / "examples" / "your_robot.py")
+    ex = importlib.util.module_from_spec(spec)  # type: ignore[arg-type]
+    spec.loader.exec_module(ex)  # type: ignore[union-attr]
+    parts = ['<?xml version="1.0"?>\n<robot name="eight">\n',
+             ex.link("base", "cylinder", (0.07, 0.1), 0.05),
+             ex.link("l1", "cylinder", (0.05, 0.1), 0.05),
+             ex.link("l2", "box", (0.06, 0.06, 0.2), 0.1),
+             ex.link("l2b", "box", (0.06, 0.06, 0.15), 0.075),
+             ex.link("l3", "box", (0.05, 0.05, 0.3), 0.15),
+             ex.link("l4", "cylinder", (0.035, 0.08), 0.04),
+             ex.link("l5", "cylinder", (0.035, 0.08), 0.04),
+             ex.link("l5b", "cylinder", (0.03, 0.05), 0.025),
+             ex.link("l6", "cylinder", (0.03, 0.05), 0.025), '  <link name="tool"/>\n',
+             ex.joint("j1", "base", "l1", 0.1, "0 0 1"), ex.joint("j2", "l1", "l2", 0.1, "0 1 0"),
+             ex.joint("j2b", "l2", "l2b", 0.2, "0 0 1"), ex.joint("j3", "l2b", "l3", 0.15, "0 1 0"),
+             ex.joint("j4", "l3", "l4", 0.3, "0 0 1"), ex.joint("j5", "l4", "l5", 0.08, "0 1 0"),
+             ex.joint("j5b", "l5", "l5b", 0.05, "0 1 0"), ex.joint("j6", "l5b", "l6", 0.05, "0 0 1"),
+             '  <joint name="tool_joint" type="fixed"><parent link="l6"/><child link="tool"/>'
+             '<origin xyz="0 0 0.05"/></joint>\n</robot>\n']
+    path.write_text("".join(parts))
+
+
+@pytest.mark.slow
+def test_native_any_nv_matches_python_loop(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """An 8-joint arm (the step's algebra at a size it does not unroll: 6 and 7 are) runs the
+    nominal scenario alike on both inner loops: the same switches, x1 and fc to rounding."""
+    from hyforce_mj.studies.robots import nominal_scenario
+
+    path = tmp_path / "eight.urdf"
+    _eight_joint_urdf(path)
+    sc = nominal_scenario(None, urdf=str(path), tool_frame="tool").with_values(
+        run={"duration": 2.0})
+    out = {}
+    for mode in ("0", "1"):
+        monkeypatch.setenv("HYFORCE_NATIVE", mode)
+        out[mode] = run(sc)
+    py, nat = out["0"], out["1"]
+    assert nat.summary.to_dict()["inner_loop"] == "native" and py.arm is not None
+    assert len(py.arm.peak_torque_ratio) == 8
+    assert [(j.t, j.q_from, j.q_to) for j in py.solution.jumps] == \
+        [(j.t, j.q_from, j.q_to) for j in nat.solution.jumps] and len(py.solution.jumps) == 1
+    a, b = py.solution.trace.array(), nat.solution.trace.array()
+    assert np.abs(a[:, 2] - b[:, 2]).max() < 1e-9 * max(np.abs(a[:, 2]).max(), 1e-3)
+    assert np.abs(a[:, 4] - b[:, 4]).max() < 1e-8 * max(np.abs(a[:, 4]).max(), 1.0)
 
 def test_native_divergence_raises_run_error() -> None:
     p = ArmPlant(ArmConfig(), ke=1.0, be=0.0, mass=1.0, x1=-1.0)
@@ -286,7 +355,7 @@ def test_prototypes_are_the_headers() -> None:
     types); the hooks are declared HY_TEST_API and named by no module but _testing."""
     decl = native.abi.declarations(native.HEADER.read_text())
     assert decl == {"HY_API": native.abi.PROTOTYPES, "HY_TEST_API": native.abi.TESTING}
-    assert set(native.abi.TESTING) == {"hy_floor", "hy_capture_waiting"}
+    assert set(native.abi.TESTING) == {"hy_floor", "hy_capture_waiting", "hy_log3"}
     assert not set(native.abi.TESTING) & set(native.abi.PROTOTYPES)
     folder = native.HEADER.parent
     for py in folder.glob("*.py"):

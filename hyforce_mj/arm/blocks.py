@@ -150,14 +150,12 @@ def _contacts(prev: tuple[float, float, float] | None, samples: np.ndarray,
     the last one."""
     if not len(samples):
         return prev
-    x1 = samples[:, 1]
-    neg = x1 < 0.0
-    rows = samples.tolist()
+    neg = samples[:, 1] < 0.0
     if prev is not None and (prev[1] < 0.0) != bool(neg[0]):
-        out.append(_event(prev, rows[0]))
-    for i in (np.flatnonzero(neg[1:] != neg[:-1]) + 1).tolist():
-        out.append(_event(rows[i - 1], rows[i]))
-    last = rows[-1]
+        out.append(_event(prev, samples[0].tolist()))
+    for i in (np.flatnonzero(neg[1:] != neg[:-1]) + 1).tolist():  # only the crossings' rows
+        out.append(_event(samples[i - 1].tolist(), samples[i].tolist()))
+    last = samples[-1].tolist()
     return (last[0], last[1], last[2])
 
 

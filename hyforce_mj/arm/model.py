@@ -159,13 +159,18 @@ def robot_model(config: ArmConfig) -> RobotModel:
         stamp = os.stat(path).st_mtime_ns if os.path.isfile(path) else 0
         return user_model(config.urdf, config.mjcf, config.package_dirs, config.tool_frame,
                           config.joints, config.home, stamp)
-    spec = ROBOTS.get(config.robot)
-    if spec is None:
+    if config.robot not in ROBOTS:
         return erd_model(config.robot)
-    names = tuple(n for n in _movable(processed_urdf(config.robot)))
-    return RobotModel(config.robot, "urdf", processed_urdf(config.robot), "", names,
-                      spec.tip_parent, spec.home, DEFAULT_PLATE_POSITION[config.robot],
-                      spec.wrist)
+    return _hand_set_model(config.robot)
+
+
+@lru_cache(maxsize=8)
+def _hand_set_model(robot: str) -> RobotModel:
+    """The Panda's or the UR5's model (ROBOTS), parsed once per process (RobotModel is frozen)."""
+    spec = ROBOTS[robot]
+    names = tuple(n for n in _movable(processed_urdf(robot)))
+    return RobotModel(robot, "urdf", processed_urdf(robot), "", names, spec.tip_parent,
+                      spec.home, DEFAULT_PLATE_POSITION[robot], spec.wrist)
 
 
 def _movable(urdf: str) -> list[str]:

@@ -94,8 +94,14 @@ class RobotModel:
     def pin_model(self) -> pin.Model:
         """Pinocchio's model of the same file, with the tip frame ``TIP``."""
         if self.kind == "urdf":
-            return pin.buildModelFromXML(self.text)
+            return _pin_from_urdf(self.text).copy()  # a copy: callers may change limits
         return _mjcf_pin(self.path, self.joints, self.tool_frame, self.tip_placement)
+
+
+@lru_cache(maxsize=16)
+def _pin_from_urdf(text: str) -> pin.Model:
+    """Pinocchio's model of a URDF text, parsed once per process (copied out by pin_model)."""
+    return pin.buildModelFromXML(text)
 
 
 # -- MJCF ---------------------------------------------------------------------------------------

@@ -2,8 +2,9 @@
 
 The arm's per-physics-step work is ~10 µs of MuJoCo and Pinocchio arithmetic reached, from
 Python, through ~60 binding calls of ~0.5 µs each. ``hystep.cpp`` runs the same operations in the
-same order (same ``mju_*`` routines; Pinocchio's C++ algorithms instead of its bindings) for a
-whole control period per call. The Python implementation (:mod:`hyforce_mj.arm.osc`,
+same order (Pinocchio's C++ algorithms instead of its bindings; the small dense algebra in
+fixed-size Eigen products instead of ``mju_*`` calls, equal to rounding) for a whole control
+period per call. The Python implementation (:mod:`hyforce_mj.arm.osc`,
 :class:`hyforce_mj.arm.loop.PythonLoop`) stays the reference; ``tests/test_arm_native.py`` holds
 the two together.
 

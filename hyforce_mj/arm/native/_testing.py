@@ -6,6 +6,8 @@ from __future__ import annotations
 import ctypes
 from collections.abc import Callable
 
+import numpy as np
+
 from hyforce_mj.arm.native import abi
 from hyforce_mj.arm.native.library import load
 from hyforce_mj.arm.native.step import NativeStep
@@ -23,6 +25,14 @@ def floor(step: NativeStep) -> Callable[[int], None]:
     model and data, without the OSC algebra: the benchmark's compiled floor."""
     fn, h = library().hy_floor, step._h
     return lambda n: fn(h, n)
+
+
+def log3(rot: np.ndarray) -> np.ndarray:
+    """The compiled step's rotation log of the 3 x 3 ``rot`` (its pose error's log3)."""
+    r = np.ascontiguousarray(rot, dtype=float)
+    w = np.zeros(3)
+    library().hy_log3(abi.dp(r), abi.dp(w))
+    return w
 
 
 def capture_waiting() -> int:

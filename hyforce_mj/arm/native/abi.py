@@ -108,6 +108,7 @@ PROTOTYPES: dict[str, Prototype] = {
 TESTING: dict[str, Prototype] = {
     "hy_floor": (None, (_VP, _I)),
     "hy_capture_waiting": (_I, ()),
+    "hy_log3": (None, (_DP, _DP)),
 }
 
 #: C spelling in ``hystep.h`` -> ctypes type (``void`` only as a return type).

@@ -1,8 +1,11 @@
 // Compiled physics step of the arm plant: the same operations as hyforce_mj/arm/osc.py
 // (OSC.prepare, OSC.compute, OSC.torque_into, cone_force) and hyforce_mj/arm/loop.py
-// (PythonLoop.step, with and without a moving held reference),
-// in the same order and through the same mju_* routines, with Pinocchio's C++ algorithms
-// instead of its Python bindings. SI units (m, rad, N, N*m, s).
+// (PythonLoop.step, with and without a moving held reference), in the same order, with
+// Pinocchio's C++ algorithms instead of its Python bindings and the OSC's small dense algebra
+// in fixed-size Eigen products (6 x nv, unrolled for nv = 6 and 7) and an inlined 6 x 6
+// Cholesky instead of osc.py's mju_* calls: the same sums in another order, equal to the
+// Python reference to rounding (tests/test_arm_native.py), ~3x cheaper than one call per
+// product. SI units (m, rad, N, N*m, s).
 //
 // Built on first use by hyforce_mj/arm/native/library.py against the installed MuJoCo and
 // Pinocchio headers; called through ctypes once per control period (n physics steps).
@@ -93,6 +96,68 @@ HY_OFFSETS(out_offsets, HY_OUT_FIELDS)
 static const char kLayout[] = "config:" HY_CONFIG_FIELDS(HY_STR) "|out:" HY_OUT_FIELDS(HY_STR);
 #undef HY_STR
 
+// pinocchio::log3(R) with its singular branch (theta near pi) evaluated only where it is taken:
+// Pinocchio's log3 computes the three near-pi axes on every call and selects afterwards; away
+// from pi this is the same arithmetic (renormalised R, acos, theta / sin theta or its Taylor
+// series), so the same bits, at a third of the cost.
+static inline Eigen::Vector3d log3_fast(const Eigen::Matrix3d& R) {
+  typedef Eigen::Matrix3d M3;
+  static const double prec = pinocchio::TaylorSeriesExpansion<double>::precision<2>();
+  static const double eps = Eigen::NumTraits<double>::epsilon();
+  const M3 Rn = pinocchio::renormalize_rotation_matrix(R);
+  const double tr = Rn.trace();
+  const double cos_value = (tr - 1.0) / 2.0;
+  if (!(cos_value >= -1.0 + prec)) return pinocchio::log3(R);  // near pi (or NaN): Pinocchio's
+  double theta;
+  if (tr <= 3.0 - prec) {
+    theta = tr >= -1.0 + prec ? std::acos(cos_value)
+                              : pinocchio::PI<double>() -
+                                    std::sqrt(2.0 * (1.0 - cos_value) + eps * eps);
+  } else {
+    theta = std::sqrt(2.0 * (1.0 - cos_value) + eps * eps);
+  }
+  Eigen::Vector3d a;
+  pinocchio::unSkew(Rn, a);
+  const double n2 = a.squaredNorm();
+  const double t = theta >= prec ? theta / std::sin(theta) : 1.0 + n2 / 6.0 + n2 * n2 * 3.0 / 40.0;
+  return t * a;
+}
+
+// In-place Cholesky of the symmetric 6 x 6 a = L L^T (L in the lower triangle, row-major),
+// mju_cholFactor's algorithm with mindiag 0 (a negative pivot is set to 0, then 1/0 propagates
+// as there), without a call per row; dinv: the reciprocals 1/L_jj for the solves.
+static inline void chol6(double* a, double* dinv) {
+  for (int j = 0; j < 6; ++j) {
+    double t = a[7 * j];
+    for (int k = 0; k < j; ++k) t -= a[6 * j + k] * a[6 * j + k];
+    if (t < 0.0) t = 0.0;
+    a[7 * j] = std::sqrt(t);
+    const double inv = dinv[j] = 1.0 / a[7 * j];
+    for (int i = j + 1; i < 6; ++i) {
+      double e = a[6 * i + j];
+      for (int k = 0; k < j; ++k) e -= a[6 * i + k] * a[6 * j + k];
+      a[6 * i + j] = e * inv;
+    }
+  }
+}
+
+// res = (L L^T)^-1 b from chol6's factor (mju_cholSolve's two substitutions, multiplying by
+// the reciprocal pivots instead of dividing).
+static inline void chol6_solve(double* res, const double* a, const double* dinv,
+                               const double* b) {
+  double y[6];
+  for (int i = 0; i < 6; ++i) {
+    double s = b[i];
+    for (int k = 0; k < i; ++k) s -= a[6 * i + k] * y[k];
+    y[i] = s * dinv[i];
+  }
+  for (int i = 5; i >= 0; --i) {
+    double s = y[i];
+    for (int k = i + 1; k < 6; ++k) s -= a[6 * k + i] * res[k];
+    res[i] = s * dinv[i];
+  }
+}
+
 // osc.cone_force: MuJoCo's elliptic-cone force when jar = w - q f_n (see osc.py); returns f_n,
 // writes the friction rows to f1, f2. The same arithmetic in the same order.
 static double cone_force(double wn, double w1, double w2, double qn, double q1, double q2,
@@ -159,7 +224,7 @@ struct Step {
   double e6[6], e6m[6], p_t[9], gain[72];
   double p_ref[3], r_ref[9], normal[3], plate_point[3], np_min = 0, tip_radius = 0;
   std::vector<double> q_post, lim, q, v, y, zero, jac, minv, jm, jc, mjc, base, tau_u, tau_s;
-  double jdv[6], z[12], rerr[9], rot[9], c0[6], jy[6], lam[36], x0[6], x1[6], b[6];
+  double jdv[6], z[12], rot[9], c0[6], lam[36], dinv[6], x0[6], x1[6], b[6];
   Matrix6x J;
   bool contact = false, other = false;
   int c_row = 0;
@@ -194,7 +259,7 @@ struct Step {
     }
     pinocchio::computeMinverse(pm, *pd, qm);
     for (int r = 0; r < n; ++r)
-      for (int c = 0; c < n; ++c) minv_rm[r * n + c] = c >= r ? pd->Minv(r, c) : pd->Minv(c, r);
+      for (int c = r; c < n; ++c) minv_rm[r * n + c] = minv_rm[c * n + r] = pd->Minv(r, c);
   }
 
   // OSC.prepare: Pinocchio terms at MuJoCo's (q, v) and the contact row (after mj_step1).
@@ -204,11 +269,12 @@ struct Step {
     std::memcpy(v.data(), d->qvel, sizeof(double) * n);
     kinematics(q.data(), v.data(), jac.data(), jdv, rot, F[O_p], minv.data());
     double* twist = F[O_twist];
-    mju_mulMatVec(twist, jac.data(), v.data(), 6, n);
-    double rel[3];
-    mju_sub(rel, F[O_p], plate_point, 3);
-    F[O_x1][0] = tip_radius - mju_dot(normal, rel, 3);
-    F[O_x2][0] = mju_dot(e6, twist, 3);
+    Eigen::Map<Eigen::Matrix<double, 6, 1>>(twist).noalias() = J * VMap(v.data(), n);
+    const double* p = F[O_p];
+    F[O_x1][0] = tip_radius - (normal[0] * (p[0] - plate_point[0]) +
+                               normal[1] * (p[1] - plate_point[1]) +
+                               normal[2] * (p[2] - plate_point[2]));
+    F[O_x2][0] = e6[0] * twist[0] + e6[1] * twist[1] + e6[2] * twist[2];
     fresh = false;
     const int nefc = d->nefc;
     contact = d->ncon > 0 && nefc > 0;
@@ -248,15 +314,77 @@ struct Step {
     fresh = false;
   }
 
+  // OSC._compute's algebra at nv = N (Eigen::Dynamic: any nv), h (+ M y) given:
+  //   c0 = K z (+ ff) - Jdot v (- J y),  Lambda^-1 = J M^-1 J^T = L L^T,
+  //   x0 = Lambda c0, base = J^T x0 + h, tau_u = J^T x1 (x1 = Lambda e6m, shaped) or J^T e6,
+  //   and at a contact row jc: b = J M^-1 jc, g0 = b.x0 (+ jc.y), gu, denom (osc.py).
+  template <int N>
+  void algebra(const double* hy) {
+    typedef Eigen::Matrix<double, 6, N, Eigen::RowMajor> M6N;
+    typedef Eigen::Matrix<double, N, N, Eigen::RowMajor> MNN;
+    typedef Eigen::Matrix<double, N, 1> VN;
+    typedef Eigen::Matrix<double, 6, 1> V6;
+    typedef Eigen::Matrix<double, 6, 6, Eigen::RowMajor> M66;
+    const int n = nv;
+    const Eigen::Map<const M6N> Jm(jac.data(), 6, n);
+    const Eigen::Map<const MNN> Mi(minv.data(), n, n);
+    Eigen::Map<M6N> JM(jm.data(), 6, n);
+    Eigen::Map<V6> c(c0), X0(x0), X1(x1);
+    const Eigen::Map<const VN> Y(y.data(), n), Jc(jc.data(), n), H(hy, n);
+    const Eigen::Map<const V6> E6(e6);
+    c.noalias() = Eigen::Map<const Eigen::Matrix<double, 6, 12, Eigen::RowMajor>>(gain) *
+                  Eigen::Map<const Eigen::Matrix<double, 12, 1>>(z);
+    if (moving)
+      for (int i = 0; i < 3; ++i) c0[i] += ff[i];
+    c -= Eigen::Map<const V6>(jdv);
+    if (redundant) c.noalias() -= Jm * Y;
+    JM.noalias() = Jm * Mi;
+    Eigen::Map<M66>(lam).noalias() = JM * Jm.transpose();
+    chol6(lam, dinv);
+    chol6_solve(x0, lam, dinv, c0);
+    Eigen::Map<VN> Base(base.data(), n), Tu(tau_u.data(), n);
+    Base.noalias() = Jm.transpose() * X0;
+    Base += H;
+    if (shaped) {
+      chol6_solve(x1, lam, dinv, e6m);
+      Tu.noalias() = Jm.transpose() * X1;
+    } else {
+      Tu.noalias() = Jm.transpose() * E6;
+    }
+    if (!contact) return;
+    Eigen::Map<V6> B(b);
+    B.noalias() = JM * Jc;
+    const double g = B.dot(X0);
+    g0 = redundant ? g + Jc.dot(Y) : g;
+    if (shaped) {
+      gu = B.dot(X1);
+      Eigen::Map<VN>(tau_s.data(), n) = Tu + Jc;
+      denom = r_c - gu;
+      if (friction) {
+        for (int r = 0; r < 2; ++r) {
+          Eigen::Map<V6> Br(bt + 6 * r);
+          const Eigen::Map<const VN> Jr(jt.data() + static_cast<size_t>(r) * n, n);
+          Br.noalias() = JM * Jr;
+          const double gr = Br.dot(X0);
+          g0_t[r] = redundant ? gr + Jr.dot(Y) : gr;
+          gu_t[r] = Br.dot(X1);
+        }
+      }
+    } else {
+      gu = B.dot(E6);
+      Eigen::Map<VN> Mjc(mjc.data(), n);
+      Mjc.noalias() = Mi * Jc;
+      denom = Mjc.dot(Jc) + r_c;
+    }
+  }
+
   // OSC._compute: base, tau_u, tau_s and g0, gu, denom.
   void compute() {
     const int n = nv;
     VMap qm(q.data(), n), vm(v.data(), n), ym(y.data(), n);
     const double* hy;
     if (redundant) {
-      mju_sub(y.data(), q_post.data(), q.data(), n);
-      mju_scl(y.data(), y.data(), kq, n);
-      mju_addToScl(y.data(), v.data(), -dq, n);
+      for (int i = 0; i < n; ++i) y[i] = kq * (q_post[i] - q[i]) - dq * v[i];
       hy = pinocchio::rnea(pm, *pd, qm, vm, ym).data();  // h + M y
     } else {
       hy = pinocchio::nonLinearEffects(pm, *pd, qm, vm).data();
@@ -264,55 +392,14 @@ struct Step {
     double* ep = z;
     double* er = z + 3;
     std::memcpy(z + 6, F[O_twist], sizeof(double) * 6);
-    mju_sub(ep, F[O_p], p_ref, 3);
-    mju_mulMatMatT(rerr, rot, r_ref, 3, 3, 3);
-    const Eigen::Matrix3d re = Eigen::Map<const Matrix3r>(rerr);
-    const Eigen::Vector3d w = pinocchio::log3(re);
+    for (int i = 0; i < 3; ++i) ep[i] = F[O_p][i] - p_ref[i];
+    const Eigen::Matrix3d re =
+        Eigen::Map<const Matrix3r>(rot) * Eigen::Map<const Matrix3r>(r_ref).transpose();
+    const Eigen::Vector3d w = log3_fast(re);
     er[0] = w[0], er[1] = w[1], er[2] = w[2];
-    mju_mulMatVec(c0, gain, z, 6, 12);
-    if (moving)
-      for (int i = 0; i < 3; ++i) c0[i] += ff[i];
-    mju_subFrom(c0, jdv, 6);
-    if (redundant) {
-      mju_mulMatVec(jy, jac.data(), y.data(), 6, n);
-      mju_subFrom(c0, jy, 6);
-    }
-    mju_mulMatMat(jm.data(), jac.data(), minv.data(), 6, n, n);
-    mju_mulMatMatT(lam, jm.data(), jac.data(), 6, n, 6);
-    mju_cholFactor(lam, 6, 0.0);
-    mju_cholSolve(x0, lam, c0, 6);
-    mju_mulMatTVec(base.data(), jac.data(), x0, 6, n);
-    mju_addTo(base.data(), hy, n);
-    if (shaped) {
-      mju_cholSolve(x1, lam, e6m, 6);
-      mju_mulMatTVec(tau_u.data(), jac.data(), x1, 6, n);
-    } else {
-      mju_mulMatTVec(tau_u.data(), jac.data(), e6, 6, n);
-    }
-    if (contact) {
-      mju_mulMatVec(b, jm.data(), jc.data(), 6, n);
-      const double g = mju_dot(b, x0, 6);
-      g0 = redundant ? g + mju_dot(jc.data(), y.data(), n) : g;
-      if (shaped) {
-        gu = mju_dot(b, x1, 6);
-        mju_add(tau_s.data(), tau_u.data(), jc.data(), n);
-        denom = r_c - gu;
-        if (friction) {
-          for (int r = 0; r < 2; ++r) {
-            double* br = bt + 6 * r;
-            const double* jr = jt.data() + static_cast<size_t>(r) * n;
-            mju_mulMatVec(br, jm.data(), jr, 6, n);
-            const double gr = mju_dot(br, x0, 6);
-            g0_t[r] = redundant ? gr + mju_dot(jr, y.data(), n) : gr;
-            gu_t[r] = mju_dot(br, x1, 6);
-          }
-        }
-      } else {
-        gu = mju_dot(b, e6, 6);
-        mju_mulMatVec(mjc.data(), minv.data(), jc.data(), n, n);
-        denom = mju_dot(mjc.data(), jc.data(), n) + r_c;
-      }
-    }
+    if (n == 7) algebra<7>(hy);
+    else if (n == 6) algebra<6>(hy);
+    else algebra<Eigen::Dynamic>(hy);
     F[O_g0][0] = g0;
     F[O_gu][0] = gu;
     F[O_denom][0] = denom;
@@ -326,8 +413,8 @@ struct Step {
       double et[3];
       for (int i = 0; i < 3; ++i)
         et[i] = p_t[3 * i] * ep[0] + p_t[3 * i + 1] * ep[1] + p_t[3 * i + 2] * ep[2];
-      const double dt = std::sqrt(mju_dot(et, et, 3));
-      const double dr = mju_norm(er, 3);
+      const double dt = std::sqrt(et[0] * et[0] + et[1] * et[1] + et[2] * et[2]);
+      const double dr = std::sqrt(er[0] * er[0] + er[1] * er[1] + er[2] * er[2]);
       if (dt > F[O_drift_t][0]) F[O_drift_t][0] = dt;
       if (dr > F[O_drift_r][0]) F[O_drift_r][0] = dr;
     }
@@ -338,7 +425,9 @@ struct Step {
   double torque(double u) {
     if (!fresh) compute();
     double* qfrc = d->qfrc_applied;
-    mju_addScl(qfrc, base.data(), tau_u.data(), u, nv);
+    const double* bs = base.data();
+    const double* tu = tau_u.data();
+    for (int i = 0; i < nv; ++i) qfrc[i] = bs[i] + u * tu[i];
     if (!contact) return 0.0;
     if (friction) {
       const double f = cone_force(g0 + gu * u - aref, g0_t[0] + gu_t[0] * u - aref_t[0],
@@ -353,7 +442,8 @@ struct Step {
     }
     const double fr = (aref - g0 - gu * u) / denom;
     const double f = fr > 0.0 ? fr : 0.0;  // Python's max(0.0, fr), NaN -> 0
-    if (shaped && f != 0.0) mju_addToScl(qfrc, tau_s.data(), -f, nv);
+    if (shaped && f != 0.0)
+      for (int i = 0; i < nv; ++i) qfrc[i] += -f * tau_s[i];
     return f;
   }
 
@@ -586,6 +676,12 @@ HY_TEST_API void hy_floor(void* h, int n) {
     pinocchio::computeMinverse(s->pm, pd, qm);
     pinocchio::rnea(s->pm, pd, qm, vm, zm);
   }
+}
+
+// The step's rotation log (log3_fast) of the row-major R, for the test against pin.log3.
+HY_TEST_API void hy_log3(const double* rot, double* w) {
+  const Eigen::Vector3d v = hy::log3_fast(Eigen::Map<const hy::Matrix3r>(rot));
+  w[0] = v[0], w[1] = v[1], w[2] = v[2];
 }
 
 // Pinocchio terms at (q, v) for the self-check and the parity tests: M^-1 (nv x nv, row-major),

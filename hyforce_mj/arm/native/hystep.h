@@ -120,6 +120,7 @@ HY_API void hy_terms(void* h, const double* q, const double* v, double* minv, do
 // Test and benchmark hooks (hyforce_mj/arm/native/_testing.py; not used by the step).
 HY_TEST_API void hy_floor(void* h, int n);  // the benchmark's compiled floor
 HY_TEST_API int hy_capture_waiting(void);   // threads waiting in hy_capture for the window
+HY_TEST_API void hy_log3(const double* rot, double* w);  // the step's log3 (R row-major, 3)
 
 #ifdef __cplusplus
 }
