@@ -9,7 +9,7 @@ from __future__ import annotations
 import ctypes
 import re
 from dataclasses import dataclass
-from functools import cache
+from functools import cache, lru_cache
 from pathlib import Path
 from typing import Any
 
@@ -67,13 +67,19 @@ class Layout:
         return int(m.group(1) or 1) * (nj if m.group(2) == "NJ" else nv)
 
     def offsets(self, which: str, nj: int, nv: int) -> dict[str, slice]:
-        """Field name -> slice of the ``which`` ("config" or "out") vector."""
-        out, o = {}, 0
-        for name, expr in getattr(self, which):
-            n = self._size(expr, nj, nv)
-            out[name] = slice(o, o + n)
-            o += n
-        return out
+        """Field name -> slice of the ``which`` ("config" or "out") vector (a new dict; the
+        layout of each (which, nj, nv) is computed once)."""
+        return dict(_offsets(self, which, nj, nv))
+
+
+@lru_cache(maxsize=64)
+def _offsets(lay: Layout, which: str, nj: int, nv: int) -> tuple[tuple[str, slice], ...]:
+    out, o = [], 0
+    for name, expr in getattr(lay, which):
+        n = Layout._size(expr, nj, nv)
+        out.append((name, slice(o, o + n)))
+        o += n
+    return tuple(out)
 
 
 @cache
@@ -161,5 +167,6 @@ def bind(lib: ctypes.CDLL, table: dict[str, Prototype]) -> None:
 
 
 def dp(a: np.ndarray) -> Any:
-    """``a``'s data as a ``double*`` (``a`` must be a contiguous float64 array)."""
-    return a.ctypes.data_as(_DP)
+    """``a``'s data as a ``double*`` (``a`` must be a contiguous float64 array; the pointer
+    does not keep ``a`` alive: the caller holds it)."""
+    return ctypes.cast(a.ctypes.data, _DP)
