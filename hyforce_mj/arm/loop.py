@@ -62,20 +62,13 @@ class PythonLoop:
     def _run(self, u: float, n: int, held: np.ndarray | None) -> int:
         w = self.world
         m, d, o, lim = w.mj_model, w.mj_data, self.osc, w.tau_limit
-        qfrc, ratio, peak = self._qfrc, self._ratio, self._peak
+        qfrc = self._qfrc
         normal, e6, np_min = w.plate_normal, o.e6, self.np_min
         step1, step2, dot = mujoco.mj_step1, mujoco.mj_step2, mujoco.mju_dot
         friction, fric = o.friction, self._friction
         for k in range(n):
             f = o.torque_into(qfrc, u)
-            np.abs(qfrc, out=ratio)
-            np.divide(ratio, lim, out=ratio)
-            np.maximum(peak, ratio, out=peak)
-            if max(ratio.tolist()) > 1.0:
-                self._saturated += 1
-                np.clip(qfrc, -lim, lim, out=qfrc)
-            if o.other_constraints:
-                self._other += 1
+            self._limit(qfrc, lim, o.other_constraints)
             step2(m, d)
             if o.contact and d.ncon:
                 fa = float(d.efc_force[o.c_row])  # mj_contactForce's normal force
@@ -101,6 +94,20 @@ class PythonLoop:
             if not (n_p >= np_min and math.isfinite(n_p) and math.isfinite(x2)):
                 return 1
         return 0
+
+    def _limit(self, qfrc: np.ndarray, lim: np.ndarray, other_constraints: bool) -> None:
+        """One physics step's torque bookkeeping before mj_step2: the running peak of
+        |tau| / tau_limit, saturation at the effort limits (counted, clipped in place) and the
+        steps with other active constraints."""
+        ratio, peak = self._ratio, self._peak
+        np.abs(qfrc, out=ratio)
+        np.divide(ratio, lim, out=ratio)
+        np.maximum(peak, ratio, out=peak)
+        if max(ratio.tolist()) > 1.0:
+            self._saturated += 1
+            np.clip(qfrc, -lim, lim, out=qfrc)
+        if other_constraints:
+            self._other += 1
 
     def resync(self) -> None:
         self.osc.prepare()

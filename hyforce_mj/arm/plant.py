@@ -115,6 +115,19 @@ def physics_steps(timestep: float, u: float, dt: float, t: float) -> int:
     return n
 
 
+def hold_start(osc: Any, config: ArmConfig, ke: float, mass: float) -> tuple[float, float, float]:
+    """Prepare ``osc`` at the start state and hold it there (both engines' arms): returns the
+    arm's natural and held masses along the normal [kg] and the plant mass of
+    ``m x1'' = u - fc`` [N*s^2/mm] (``mass`` for ``inertia = "shaped"``, else the natural
+    one); the timestep is checked against the natural mass (:func:`check_timestep`)."""
+    osc.prepare()
+    osc.set_reference()
+    natural_kg = osc.natural_mass()
+    check_timestep(config, ke, natural_kg)
+    held_kg = osc.held_mass()
+    return natural_kg, held_kg, mass if config.inertia == "shaped" else mass_from_si(natural_kg)
+
+
 def start_state(world: World, config: ArmConfig, x1: float, x2: float
                 ) -> tuple[np.ndarray, np.ndarray]:
     """Joint angles [rad] and velocities [rad/s] of the start: the tip sphere at penetration
@@ -182,12 +195,8 @@ class ArmPlant:
         shaped_kg = mass_to_si(mass)
         self.osc = OSC(w, config, shaped_kg) if w.shape is None else \
             ShapeOSC(w, config, shaped_kg)
-        self.osc.prepare()
-        self.osc.set_reference()
-        self.natural_mass_kg = self.osc.natural_mass()
-        check_timestep(config, ke, self.natural_mass_kg)
-        self.held_mass_kg = self.osc.held_mass()
-        self.mass = mass if config.inertia == "shaped" else mass_from_si(self.natural_mass_kg)
+        self.natural_mass_kg, self.held_mass_kg, self.mass = hold_start(self.osc, config, ke,
+                                                                        mass)
         self._u = 0.0
         # x1 [m] = c - n.p: the per-step divergence bound on n.p
         self._np_min = float(w.plate_normal @ w.plate_point) + w.tip_radius \

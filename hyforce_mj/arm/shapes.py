@@ -194,18 +194,11 @@ class ShapesLoop(PythonLoop):
     def _run(self, u: float, n: int, held: np.ndarray | None) -> int:
         w = self.world
         m, d, o, lim = w.mj_model, w.mj_data, self.sosc, w.tau_limit
-        qfrc, ratio, peak = self._qfrc, self._ratio, self._peak
+        qfrc = self._qfrc
         bound = 0.9 * self.shape.offset
         for k in range(n):
             f = o.torque_into(qfrc, u)
-            np.abs(qfrc, out=ratio)
-            np.divide(ratio, lim, out=ratio)
-            np.maximum(peak, ratio, out=peak)
-            if max(ratio.tolist()) > 1.0:
-                self._saturated += 1
-                np.clip(qfrc, -lim, lim, out=qfrc)
-            if o.other_constraints:
-                self._other += 1
+            self._limit(qfrc, lim, o.other_constraints)
             mujoco.mj_step2(m, d)
             if o.contact and d.ncon:
                 fa = d.efc_force[o.rows]

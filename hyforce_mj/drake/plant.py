@@ -45,7 +45,7 @@ import numpy as np
 
 from hyforce_mj.arm.model import World, resolved_config
 from hyforce_mj.arm.osc import OSC
-from hyforce_mj.arm.plant import check_inputs, check_timestep, physics_steps, start_state
+from hyforce_mj.arm.plant import check_inputs, hold_start, physics_steps, start_state
 from hyforce_mj.errors import RunError, ScenarioError
 from hyforce_mj.scenario.arm import ArmConfig
 from hyforce_mj.sim.plant import Capabilities, PlantState
@@ -176,12 +176,8 @@ class DrakeArmPlant:
         state.qpos[:], state.qvel[:] = q, v
         w.plant.SetPositionsAndVelocities(w.plant_context, np.concatenate([q, v]))
         self.osc = DrakeOSC(w, config, mass_to_si(mass), law)
-        self.osc.prepare()
-        self.osc.set_reference()
-        self.natural_mass_kg = self.osc.natural_mass()
-        check_timestep(config, ke, self.natural_mass_kg)
-        self.held_mass_kg = self.osc.held_mass()
-        self.mass = mass if config.inertia == "shaped" else mass_from_si(self.natural_mass_kg)
+        self.natural_mass_kg, self.held_mass_kg, self.mass = hold_start(self.osc, config, ke,
+                                                                        mass)
         self._u = 0.0
         self._time = 0.0
         self._np_min = float(w.plate_normal @ w.plate_point) + w.tip_radius \
